@@ -1,0 +1,245 @@
+"""The `contactless` command."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from console.errors import USER_ERRORS, ConsoleError
+
+PROG = "contactless"
+
+
+def _session_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("configuration (a replay is a function of its recording and these)")
+    g.add_argument("--plan", type=Path, help="navigation plan YAML (default: the shipped plan)")
+    g.add_argument("--target", help="plan target to measure against (default: the session's own)")
+    g.add_argument("--gestures", type=Path, help="gesture table YAML (default: shipped)")
+    g.add_argument("--mapping", type=Path, help="mapping YAML (default: shipped)")
+    g.add_argument("--robot-config", type=Path, help="robot YAML (default: built-in)")
+    g.add_argument(
+        "--debounce-frames", type=int, default=30, help="consecutive frames to engage (default 30)"
+    )
+    g.add_argument(
+        "--timeout-s", type=float, default=0.25, help="release after this long without frames"
+    )
+
+
+def _input_options(p: argparse.ArgumentParser, required: bool) -> None:
+    p.add_argument(
+        "session",
+        nargs=None if required else "?",
+        type=Path,
+        help="a recorded session file (its header picks the driver)",
+    )
+    p.add_argument("--input", metavar="KIND[:ARG]", help="input driver instead of a session file")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog=PROG,
+        description="Contactless console: gestures drive a simulated Franka needle holder.",
+    )
+    sub = ap.add_subparsers(dest="cmd", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("serve", help="open the web viewer on a session")
+    _input_options(p, required=False)
+    p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=8080, help="port (default 8080; next free if busy)")
+    p.add_argument("--speed", type=float, default=1.0, help="replay speed factor (default 1)")
+    p.add_argument("--paused", action="store_true", help="start paused")
+    _session_options(p)
+
+    p = sub.add_parser("replay", help="run a session through the whole pipeline")
+    _input_options(p, required=False)
+    p.add_argument("--headless", action="store_true", help="no viewer; as fast as possible")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    p.add_argument("--rrd", type=Path, help="also write a rerun recording to this .rrd file")
+    p.add_argument("--host", default="127.0.0.1", help="viewer address (without --headless)")
+    p.add_argument("--port", type=int, default=8080, help="viewer port (without --headless)")
+    _session_options(p)
+
+    p = sub.add_parser("decode", help="print the engage/release events of a session")
+    _input_options(p, required=False)
+    p.add_argument("--json", action="store_true", help="one JSON object per event per line")
+    _session_options(p)
+
+    p = sub.add_parser("synth", help="make synthetic recorded sessions")
+    ssub = p.add_subparsers(dest="synth_kind", required=True, metavar="KIND")
+    from console import synth as synth_mod
+
+    synth_mod.add_hands_parser(ssub)
+
+    p = sub.add_parser("sim", help="simulation utilities")
+    simsub = p.add_subparsers(dest="sim_cmd", required=True, metavar="COMMAND")
+    e = simsub.add_parser("export-mjcf", help="write the full scene as one MJCF file")
+    e.add_argument("path", type=Path)
+    e.add_argument("--plan", type=Path, help="navigation plan YAML (default: shipped)")
+
+    p = sub.add_parser("bench", help="measure replay speed and pipeline cost")
+    p.add_argument("session", nargs="?", type=Path, help="session to replay (default: shipped)")
+    p.add_argument("--repeat", type=int, default=3, help="runs per figure; the best is kept")
+    p.add_argument("--json", action="store_true")
+    return ap
+
+
+def _session_config(args: argparse.Namespace):
+    from console.session import SessionConfig
+
+    if args.debounce_frames < 1:
+        raise ConsoleError(f"--debounce-frames must be at least 1, not {args.debounce_frames}")
+    if not args.timeout_s > 0:
+        raise ConsoleError(f"--timeout-s must be positive, not {args.timeout_s}")
+    return SessionConfig(
+        required_frames=args.debounce_frames,
+        timeout_s=args.timeout_s,
+        gestures_path=args.gestures,
+        mapping_path=args.mapping,
+        plan_path=args.plan,
+        robot_config_path=args.robot_config,
+        target=args.target,
+    )
+
+
+def _driver(args: argparse.Namespace):
+    import inputs
+    import recordings
+
+    if args.input and args.session:
+        raise ConsoleError("give either a session file or --input, not both")
+    if args.input:
+        return inputs.create(args.input), args.input
+    path = args.session or recordings.DEFAULT_SESSION
+    return inputs.for_file(path), Path(path).stem
+
+
+def _make_session(args: argparse.Namespace, observers=()):
+    from console.session import Session
+
+    driver, name = _driver(args)
+    return Session(_session_config(args), driver=driver, observers=observers, name=name)
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    if not args.headless:
+        return cmd_serve(args)
+    observers = []
+    if args.rrd:
+        from console.record import RerunRecorder
+
+        observers.append(RerunRecorder(args.rrd))
+    session = _make_session(args, observers)
+    summary = session.run()
+    _report_messages(summary)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        _print_summary(summary)
+    return 0
+
+
+def _report_messages(summary: dict[str, Any]) -> None:
+    msgs = summary.get("messages", [])
+    for m in msgs[:20]:
+        print(f"{PROG}: {m['level']}: t={m['t']:.3f} s: {m['text']}", file=sys.stderr)
+    if len(msgs) > 20:
+        print(f"{PROG}: ... and {len(msgs) - 20} more messages", file=sys.stderr)
+
+
+def _print_summary(s: dict[str, Any]) -> None:
+    print(f"session            {s['session']}")
+    print(f"frames             {s['frames']} ({s['rejected_frames']} rejected)")
+    print(f"duration           {s['duration_s']:.3f} s (replayed in {s['wall_s']:.3f} s)")
+    print(f"events             {len(s['events'])}")
+    for e in s["events"]:
+        print(f"  t={e['t']:8.3f} s  frame {e['frame_id']:6d}  {e['event']:7s} {e['command']} ({e['reason']})")
+    print(f"target             {s['target']}")
+    print(f"tip error          {s['tip_error_mm']:.2f} mm")
+    print(f"axis error         {s['axis_error_deg']:.2f} deg")
+    print(f"max tip speed      {s['max_tip_speed_m_s']:.3f} m/s")
+    print(f"max joint speed    {100 * s['max_joint_speed_ratio']:.1f} % of limit")
+    print(f"robot status       {s['robot_status']}")
+
+
+def cmd_decode(args: argparse.Namespace) -> int:
+    from console.decode_only import decode_events
+
+    driver, _ = _driver(args)
+    config = _session_config(args)
+    for event in decode_events(driver, config):
+        if args.json:
+            print(json.dumps(event.to_json()), flush=False)
+        else:
+            print(
+                f"t={event.t_s:8.3f} s  frame {event.frame_id:6d}  "
+                f"{event.kind.value:7s} {event.command.value} ({event.reason.value})"
+            )
+    return 0
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    from console.viewer import serve
+
+    if not getattr(args, "speed", 1.0) > 0:
+        raise ConsoleError(f"--speed must be positive, not {args.speed}")
+    return serve(
+        lambda: _make_session(args),
+        host=args.host,
+        port=args.port,
+        speed=getattr(args, "speed", 1.0),
+        paused=getattr(args, "paused", False),
+    )
+
+
+def cmd_sim(args: argparse.Namespace) -> int:
+    from sim.plan import default_plan, load_plan
+    from sim.scene import export_mjcf
+
+    plan = load_plan(args.plan) if args.plan else default_plan()
+    export_mjcf(args.path, plan)
+    print(f"wrote {args.path}")
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from console.bench import run_bench
+
+    return run_bench(args)
+
+
+def cmd_synth(args: argparse.Namespace) -> int:
+    from console import synth
+
+    return synth.run(args)
+
+
+COMMANDS = {
+    "serve": cmd_serve,
+    "replay": cmd_replay,
+    "decode": cmd_decode,
+    "sim": cmd_sim,
+    "bench": cmd_bench,
+    "synth": cmd_synth,
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return COMMANDS[args.cmd](args)
+    except USER_ERRORS as e:
+        print(f"{PROG}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

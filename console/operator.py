@@ -1,0 +1,237 @@
+"""A simulated operator: watches the needle tip as a navigation display shows it and makes
+the gestures that bring it to the target.
+
+It is the only place where the loop is closed: it sees the robot (with a human's reaction
+delay), decides which gesture to hold and for how long, and asks the hand model for the
+poses a real hand would take. What the device would have seen is what gets recorded, so
+replaying the recording reproduces the run.
+
+How it moves, like a person who knows the console: one axis at a time, the horizontal axes
+first and the descent last; for each move it plans how long to hold the gesture after the
+command engages (it knows the 30-frame debounce and the ramps, as a user watching the
+progress bar does), releases with a little timing noise, waits until it has seen the tip
+come to rest, and corrects again until the tip is within its tolerance.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from console.commands import Command
+from console.decode.gestures import GestureTable, HandRule, PalmDirection
+from inputs.hands.model import HandPose
+from mapping.coarse import CoarseConfig
+
+_PALM_NORMALS: dict[PalmDirection, tuple[float, float, float]] = {
+    PalmDirection.DOWN: (0.0, -1.0, 0.0),
+    PalmDirection.UP: (0.0, 1.0, 0.0),
+    PalmDirection.LEFT: (-1.0, 0.0, 0.0),
+    PalmDirection.RIGHT: (1.0, 0.0, 0.0),
+    PalmDirection.TOWARD: (0.0, 0.0, 1.0),
+    PalmDirection.AWAY: (0.0, 0.0, -1.0),
+}
+
+LEFT_PALM_MM = (-110.0, 190.0, 20.0)
+RIGHT_PALM_MM = (110.0, 200.0, 20.0)
+
+
+def pose_for_rule(rule: HandRule, palm_position_mm: tuple[float, float, float]) -> HandPose:
+    """A hand pose that meets a gesture-table rule: fingers straight or curled, palm facing."""
+    normal = _PALM_NORMALS[rule.palm]
+    # Fingers point away from the operator unless the palm faces along z.
+    direction = (0.0, 0.0, -1.0) if abs(normal[2]) < 0.5 else (0.0, 1.0, 0.0)
+    flex = tuple(0.0 if s else 1.0 for s in rule.fingers)
+    return HandPose(
+        type=rule.hand,
+        palm_position_mm=palm_position_mm,
+        palm_normal=normal,
+        palm_direction=direction,
+        flexion=(0.6, *flex),  # type: ignore[arg-type]
+    )
+
+
+@dataclass(frozen=True)
+class OperatorConfig:
+    """How the simulated person behaves.
+
+    Attributes:
+        reaction_delay_s: what it sees of the robot is this old [s].
+        tolerance_mm: it stops correcting an axis once within this [mm].
+        timing_noise: relative sd of its hold times.
+        timing_jitter_s: absolute sd of its release instants [s].
+        settle_s: extra wait after the tip is seen at rest before the next decision [s].
+        idle_start_s: hands shown at rest before the first gesture [s].
+        idle_end_s: hands shown at rest once done [s].
+        max_duration_s: it gives up after this long [s].
+        seed: random seed of its noise.
+    """
+
+    reaction_delay_s: float = 0.25
+    tolerance_mm: float = 1.5
+    timing_noise: float = 0.05
+    timing_jitter_s: float = 0.008
+    settle_s: float = 0.15
+    idle_start_s: float = 0.5
+    idle_end_s: float = 0.5
+    max_duration_s: float = 90.0
+    seed: int = 0
+
+
+class SimulatedOperator:
+    """Decides, frame by frame, which hand poses to show.
+
+    Args:
+        table: the gesture table (what each command looks like).
+        coarse: the coarse mapping (speed and ramps it has learnt to expect).
+        config: its behaviour.
+        rate_hz: the tracker's frame rate.
+        required_frames: the debounce length N.
+        transition_s: how long its hand takes to change gesture.
+    """
+
+    def __init__(
+        self,
+        table: GestureTable,
+        coarse: CoarseConfig,
+        config: OperatorConfig,
+        rate_hz: float,
+        required_frames: int,
+        transition_s: float,
+    ) -> None:
+        self.table = table
+        self.coarse = coarse
+        self.config = config
+        self.rng = np.random.default_rng(config.seed)
+        self.rate_hz = rate_hz
+        self.required_frames = required_frames
+        self.transition_s = transition_s
+        if table.enabling is None:
+            self.left = pose_for_rule(
+                HandRule("left", PalmDirection.DOWN, (0, 0, 0, 0)), LEFT_PALM_MM
+            )
+        else:
+            self.left = pose_for_rule(table.enabling, LEFT_PALM_MM)
+        self.neutral = HandPose(
+            type="right",
+            palm_position_mm=RIGHT_PALM_MM,
+            palm_normal=(0.0, -1.0, 0.0),
+            palm_direction=(0.0, 0.0, -1.0),
+            flexion=(0.6, 1.0, 1.0, 1.0, 1.0),
+        )
+        self._poses = {c: pose_for_rule(r, RIGHT_PALM_MM) for c, r in table.commands.items()}
+        self._dirs = {c: np.asarray(coarse.directions[c.value]) for c in table.commands}
+        self._seen: deque[tuple[float, npt.NDArray[np.float64]]] = deque()
+        self.command: Command | None = None
+        self._release_at_s = 0.0
+        self._next_decision_s = config.idle_start_s
+        self.done = False
+        self.done_at_s: float | None = None
+        self.moves = 0
+
+    # -- perception ---------------------------------------------------------------------
+
+    def observe(self, t_s: float, tip_pos_base_m: npt.NDArray[np.float64]) -> None:
+        """Tell it where the tip is now; it will see this `reaction_delay_s` later."""
+        self._seen.append((t_s, np.array(tip_pos_base_m, dtype=float)))
+
+    def _visible(self, t_s: float) -> list[tuple[float, npt.NDArray[np.float64]]]:
+        """What it can see by now: observations at least `reaction_delay_s` old."""
+        horizon = t_s - self.config.reaction_delay_s
+        while len(self._seen) > 1 and self._seen[1][0] <= horizon - 0.2:
+            self._seen.popleft()
+        return [(t, p) for (t, p) in self._seen if t <= horizon]
+
+    def _perceived(self, t_s: float) -> npt.NDArray[np.float64] | None:
+        vis = self._visible(t_s)
+        return vis[-1][1] if vis else None
+
+    def _at_rest(self, t_s: float) -> bool:
+        """It has seen the tip still over the last 100 ms it can see."""
+        vis = self._visible(t_s)
+        if not vis or vis[-1][0] - vis[0][0] < 0.1:
+            return False
+        t_last = vis[-1][0]
+        pts = [p for (t, p) in vis if t >= t_last - 0.1]
+        return float(np.linalg.norm(pts[-1] - pts[0])) < 2e-4
+
+    # -- planning -----------------------------------------------------------------------
+
+    def _hold_time_s(self, distance_m: float) -> float:
+        """Time to keep a command engaged so that ramp-up, cruise and ramp-down cover `distance_m`."""
+        a, b, v = self.coarse.accel_m_s2, self.coarse.decel_m_s2, self.coarse.speed_m_s
+        # Accelerate for tau then decelerate: d = a tau^2/2 + (a tau)^2/(2b).
+        k = 0.5 * a + a * a / (2.0 * b)
+        tau = math.sqrt(max(distance_m, 0.0) / k)
+        if a * tau <= v:
+            return tau
+        t_acc = v / a
+        d_ramps = v * v / (2 * a) + v * v / (2 * b)
+        return t_acc + (distance_m - d_ramps) / v
+
+    def _choose_move(self, error_m: npt.NDArray[np.float64]) -> tuple[Command, float] | None:
+        tol = self.config.tolerance_mm * 1e-3
+        horizontal = [(abs(error_m[i]), i) for i in (0, 1) if abs(error_m[i]) > tol]
+        if horizontal:
+            _, axis = max(horizontal)
+        elif abs(error_m[2]) > tol:
+            axis = 2
+        else:
+            return None
+        want = np.zeros(3)
+        want[axis] = math.copysign(1.0, float(error_m[axis]))
+        best = max(self._dirs, key=lambda c: float(self._dirs[c] @ want))
+        if float(self._dirs[best] @ want) < 0.9:
+            return None
+        return best, abs(float(error_m[axis]))
+
+    # -- acting -------------------------------------------------------------------------
+
+    def poses(self, t_s: float, target_base_m: npt.NDArray[np.float64]) -> tuple[HandPose, HandPose]:
+        """The (left, right) poses to show at time `t_s`."""
+        c = self.config
+        if self.command is not None and t_s >= self._release_at_s:
+            self.command = None
+            self._next_decision_s = t_s + self.transition_s + 0.05
+        if self.command is None and not self.done and t_s >= self._next_decision_s:
+            self._decide(t_s, target_base_m)
+        if self.done and self.done_at_s is None:
+            self.done_at_s = t_s
+        if t_s > c.max_duration_s:
+            self.done = True
+            self.command = None
+        right = self._poses[self.command] if self.command is not None else self.neutral
+        return self.left, right
+
+    def _decide(self, t_s: float, target_base_m: npt.NDArray[np.float64]) -> None:
+        seen = self._perceived(t_s)
+        if seen is None or not self._at_rest(t_s):
+            self._next_decision_s = t_s + 0.02
+            return
+        move = self._choose_move(np.asarray(target_base_m) - seen)
+        if move is None:
+            self.done = True
+            return
+        command, distance = move
+        c = self.config
+        hold = self._hold_time_s(distance)
+        hold *= 1.0 + c.timing_noise * float(self.rng.standard_normal())
+        # The command engages once the hand has half-changed and N frames matched; it
+        # releases as soon as the hand, half-changed back, stops matching.
+        engage_after = 0.5 * self.transition_s + self.required_frames / self.rate_hz
+        release_lag = 0.5 * self.transition_s
+        jitter = c.timing_jitter_s * float(self.rng.standard_normal())
+        self.command = command
+        self._release_at_s = t_s + engage_after + max(hold - release_lag, 0.0) + jitter
+        self.moves += 1
+        # After releasing it waits to see the tip at rest, then a moment more.
+        self._next_decision_s = self._release_at_s + c.settle_s
+
+    @property
+    def finished(self) -> bool:
+        """Done, and it has shown its resting hands long enough."""
+        return self.done and self.done_at_s is not None

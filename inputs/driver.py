@@ -1,0 +1,47 @@
+"""The lifecycle every input driver shares: open, frames, close; usable with `with`."""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Iterator
+from types import TracebackType
+from typing import ClassVar
+
+from inputs.frames import Frame
+
+
+class Driver(abc.ABC):
+    """Base class of every input: a recording, a device, a generator.
+
+    A driver yields typed frames in time order. A frame it cannot use is yielded as a
+    `RejectedFrame` with its reason, never raised; only an input that cannot be read at
+    all raises `InputError` (from `open` or from the first `frames` step).
+    """
+
+    kind: ClassVar[str]
+
+    def open(self) -> None:  # noqa: B027 - a no-op default is the point
+        """Acquire the device or file. Idempotent."""
+
+    def close(self) -> None:  # noqa: B027
+        """Release it. Idempotent."""
+
+    @abc.abstractmethod
+    def frames(self) -> Iterator[Frame]:
+        """Frames in time order until the input ends."""
+
+    @property
+    def description(self) -> str:
+        return self.kind
+
+    def __enter__(self) -> Driver:
+        self.open()
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()

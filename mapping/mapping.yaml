@@ -1,0 +1,16 @@
+# Mapping from engaged commands to needle-tip motion.
+coarse:
+  # Paper 2.5.3: gestures move the tip at 0.5 m/s in the robot base frame.
+  speed_m_s: 0.5
+  # Ramps: up at accel, down at decel once the command releases. A stop from full speed
+  # takes 0.125 s and 31 mm at 4 m/s².
+  accel_m_s2: 2.0
+  decel_m_s2: 4.0
+  frame: base
+  directions:
+    forward:  [1, 0, 0]
+    backward: [-1, 0, 0]
+    left:     [0, 1, 0]
+    right:    [0, -1, 0]
+    up:       [0, 0, 1]
+    down:     [0, 0, -1]
