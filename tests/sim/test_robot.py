@@ -1,0 +1,221 @@
+"""The needle holder: IK tracking, limits, stops, determinism, config."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from sim.command import HOLD, RobotStatus, TipTwist
+from sim.errors import ConfigError, SimError
+from sim.panda import CART_LIN_VEL_MAX_M_S
+from sim.robot import NeedleHolder, RobotConfig
+
+
+def angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    return math.degrees(math.acos(float(np.clip(a @ b, -1.0, 1.0))))
+
+
+@pytest.fixture(scope="module")
+def robot() -> NeedleHolder:
+    return NeedleHolder()
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_axis_moves_reach_the_commanded_displacement(robot, axis, sign) -> None:
+    robot.reset()
+    s0 = robot.state()
+    v = [0.0, 0.0, 0.0]
+    v[axis] = 0.5 * sign
+    robot.command(TipTwist(tuple(v)))
+    robot.step_to(0.3)
+    robot.command(HOLD)
+    robot.step_to(0.8)
+    s = robot.state()
+    assert s.status is RobotStatus.OK, s.message
+    expected = np.zeros(3)
+    expected[axis] = 0.15 * sign
+    moved = s.tip_pos_base_m - s0.tip_pos_base_m
+    assert np.linalg.norm(moved - expected) < 1e-3
+    assert angle_deg(s.tip_axis_base, s0.tip_axis_base) < 0.5
+    assert robot.joint_limit_violations == 0
+
+
+def test_zero_twist_holds_without_drift(robot) -> None:
+    robot.reset()
+    s0 = robot.state()
+    robot.step_to(2.0)
+    s = robot.state()
+    assert np.linalg.norm(s.tip_pos_base_m - s0.tip_pos_base_m) < 1e-6
+
+
+def test_tool_frame_twist_moves_along_the_needle(robot) -> None:
+    robot.reset()
+    s0 = robot.state()
+    robot.command(TipTwist((0.0, 0.0, 0.1), frame="tool"))
+    robot.step_to(0.3)
+    robot.command(HOLD)
+    robot.step_to(0.6)
+    s = robot.state()
+    moved = s.tip_pos_base_m - s0.tip_pos_base_m
+    # at home the needle points down: 3 cm along the needle is 3 cm down
+    np.testing.assert_allclose(moved, 0.03 * s0.tip_axis_base, atol=1e-3)
+
+
+def test_rotation_about_the_tip_keeps_the_tip(robot) -> None:
+    robot.reset()
+    s0 = robot.state()
+    robot.command(TipTwist(angular_rad_s=(0.0, 0.5, 0.0)))
+    robot.step_to(0.4)
+    robot.command(HOLD)
+    robot.step_to(0.8)
+    s = robot.state()
+    assert s.status is RobotStatus.OK, s.message
+    assert np.linalg.norm(s.tip_pos_base_m - s0.tip_pos_base_m) < 1e-3
+    assert angle_deg(s.tip_axis_base, s0.tip_axis_base) == pytest.approx(math.degrees(0.2), abs=0.5)
+
+
+twists = st.tuples(
+    st.tuples(*[st.floats(-1.0, 1.0)] * 3),
+    st.tuples(*[st.floats(-1.0, 1.0)] * 3),
+    st.sampled_from(["base", "tool"]),
+    st.floats(0.0, 1.5),  # speed as a fraction of the Cartesian limit (above 1: clamped)
+    st.floats(0.02, 1.0),  # hold time [s]
+)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(twists, min_size=1, max_size=5))
+def test_no_limit_is_ever_exceeded(seq) -> None:
+    r = NeedleHolder(RobotConfig(control_rate_hz=1000.0))  # every physics step sampled
+    t = 0.0
+    for lin, ang, frame, frac, hold_s in seq:
+        lin = np.array(lin)
+        ang = np.array(ang)
+        nl, na = float(np.linalg.norm(lin)), float(np.linalg.norm(ang))
+        lin = lin / nl * frac * CART_LIN_VEL_MAX_M_S if nl > 1e-9 else lin * 0
+        ang = ang / na * frac * 2.5 if na > 1e-9 else ang * 0
+        r.command(TipTwist(tuple(lin), tuple(ang), frame))
+        t += hold_s
+        r.step_to(t)
+    r.command(HOLD)
+    r.step_to(t + 0.3)
+    assert r.max_joint_speed_ratio <= 1.0
+    assert r.joint_limit_violations == 0
+    assert r.max_tip_speed_m_s <= CART_LIN_VEL_MAX_M_S
+    assert r.state().status in (RobotStatus.OK, RobotStatus.NOT_REACHABLE)
+
+
+def tip_speeds(r: NeedleHolder, t_end_s: float, dt_s: float = 0.01) -> list[float]:
+    out = []
+    t = r.t_s
+    while t < t_end_s - 1e-9:
+        t += dt_s
+        r.step_to(t)
+        out.append(float(np.linalg.norm(r.state().tip_vel_base_m_s)))
+    return out
+
+
+def test_unreachable_stops_with_a_message_and_stays_still(robot) -> None:
+    robot.reset()
+    robot.command(TipTwist((0.5, 0.0, 0.0)))
+    t_stop = None
+    t = 0.0
+    while t < 3.0:
+        t += 0.01
+        robot.step_to(t)
+        if t_stop is None and robot.status is RobotStatus.NOT_REACHABLE:
+            t_stop = t
+    s = robot.state()
+    assert t_stop is not None
+    assert s.status is RobotStatus.NOT_REACHABLE
+    assert s.message.startswith("not reachable:")
+    robot.command(TipTwist((0.5, 0.0, 0.0)))  # the same command again: stays stopped
+    p_before = robot.state().tip_pos_base_m
+    speeds = tip_speeds(robot, 4.0)
+    assert max(speeds) < 1e-3
+    assert np.linalg.norm(robot.state().tip_pos_base_m - p_before) < 1e-4
+    assert robot.joint_limit_violations == 0
+    # right after the stop the speed decays without oscillating back up
+    robot.reset()
+    robot.command(TipTwist((0.5, 0.0, 0.0)))
+    robot.step_to(t_stop)
+    after = tip_speeds(robot, t_stop + 1.0, 0.005)
+    assert after[-1] < 1e-3
+    crossings = [i for i in range(1, len(after)) if after[i - 1] < 1e-3 <= after[i]]
+    assert not crossings, "tip speed rose again after settling"
+    # a different command (moving back) is accepted
+    robot.command(TipTwist((-0.1, 0.0, 0.0)))
+    robot.step_to(robot.t_s + 0.3)
+    assert robot.state().status is RobotStatus.OK
+
+
+def test_emergency_stop_halts_at_once_and_latches(robot) -> None:
+    robot.reset()
+    robot.command(TipTwist((0.0, 0.3, 0.0)))
+    robot.step_to(0.4)
+    assert np.linalg.norm(robot.state().tip_vel_base_m_s) > 0.2
+    robot.emergency_stop()
+    t0 = robot.t_s
+    speeds = tip_speeds(robot, t0 + 0.2, 0.005)
+    assert speeds[-1] < 1e-3
+    robot.command(TipTwist((0.0, -0.3, 0.0)))  # ignored while latched
+    p = robot.state().tip_pos_base_m
+    later = tip_speeds(robot, t0 + 1.0)
+    assert max(later) < 1e-3
+    assert np.linalg.norm(robot.state().tip_pos_base_m - p) < 1e-4
+    assert robot.state().status is RobotStatus.ESTOP
+    robot.clear_estop()
+    assert robot.state().status is RobotStatus.OK
+    robot.step_to(robot.t_s + 0.2)  # holds until a new command
+    assert max(tip_speeds(robot, robot.t_s + 0.2)) < 1e-3
+    robot.command(TipTwist((0.0, -0.1, 0.0)))
+    robot.step_to(robot.t_s + 0.3)
+    assert robot.state().tip_vel_base_m_s[1] < -0.05
+
+
+def test_runs_are_deterministic() -> None:
+    def run() -> np.ndarray:
+        r = NeedleHolder()
+        for i, v in enumerate([(0.2, 0.1, 0.0), (0.0, -0.3, 0.1), (0.1, 0.1, -0.2)]):
+            r.command(TipTwist(v, (0.0, 0.3, 0.0), "tool"))
+            r.step_to(0.25 * (i + 1) + 1 / 60)
+        return r.data.qpos.copy()
+
+    a, b = run(), run()
+    assert a.tobytes() == b.tobytes()
+
+
+def test_step_to_rejects_the_past(robot) -> None:
+    robot.reset()
+    robot.step_to(0.1)
+    with pytest.raises(SimError):
+        robot.step_to(0.05)
+
+
+def test_config_from_yaml(tmp_path) -> None:
+    p = tmp_path / "robot.yaml"
+    p.write_text("control_rate_hz: 250\npos_gain_1_s: 20\n")
+    cfg = RobotConfig.from_yaml(p)
+    assert cfg.control_rate_hz == 250 and cfg.steps_per_tick == 4
+    p.write_text("control_rate_hz: 300\n")
+    with pytest.raises(ConfigError, match="control_rate_hz") as info:
+        RobotConfig.from_yaml(p)
+    assert info.value.line == 1
+    p.write_text("pos_gain_1_s: 20\ncontrol_hz: 100\n")
+    with pytest.raises(ConfigError, match="valid keys") as info:
+        RobotConfig.from_yaml(p)
+    assert info.value.line == 2 and info.value.field == "control_hz"
+
+
+def test_compare_ik_backends_converges() -> None:
+    pytest.importorskip("mink")
+    from sim.ik import compare_ik_backends
+
+    out = compare_ik_backends(n=20)
+    assert out["ours_iters"] >= 0 and out["mink_iters"] >= 0
+    assert out["ours_final_pos_err_mm"] < 0.1 and out["mink_final_pos_err_mm"] < 0.1
