@@ -1,0 +1,845 @@
+"""Recorded hand sessions (JSON Lines, format "hand-frames"): read, write, register.
+
+The format is described in `inputs/hands/FORMAT.md`. Reading streams the file line by
+line. Each line is parsed by a fast path (plain type checks on the decoded dicts, one
+numpy array per hand, one finiteness test); only a line that fails it is walked again by
+a thorough validator that finds the first offending field and says why.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from types import TracebackType
+from typing import IO, Any
+
+import numpy as np
+
+from inputs.driver import Driver
+from inputs.errors import InputError
+from inputs.frames import Frame, Hand, HandFrame, RejectedFrame, SessionHeader
+from inputs.registry import DriverEntry, register
+
+FORMAT = "hand-frames"
+VERSION = 1
+UNITS = "mm"
+DIGIT_NAMES = ("thumb", "index", "middle", "ring", "pinky")
+BONE_NAMES = ("metacarpal", "proximal", "intermediate", "distal")
+# Normal and direction must be unit and perpendicular within this (writers round to 1e-4).
+UNIT_TOLERANCE = 0.01
+# Longest header line read while deciding whether a file is a session at all [bytes].
+_MAX_HEADER_BYTES = 1 << 16
+
+_NUM_TYPES = frozenset((int, float))
+# Offsets into the flat per-hand array.
+_N_HEAD = 19  # palm position, normal, direction, velocity, wrist (5 x 3), width, conf, grab, pinch
+_N_JOINTS = 5 * 4 * 2 * 3
+
+
+@dataclass(frozen=True)
+class HandFileConfig:
+    """Configuration of `HandFileDriver`.
+
+    Attributes:
+        path: the session file (JSON Lines, header format "hand-frames").
+    """
+
+    path: Path
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "path", Path(self.path))
+
+
+class _Bad(Exception):
+    """One field of a line is wrong (internal; becomes a RejectedFrame)."""
+
+    def __init__(self, field: str | None, reason: str) -> None:
+        super().__init__(reason)
+        self.field = field
+        self.reason = reason
+        self.obj: Any = None  # the decoded line, when known
+
+
+class _Slow(Exception):
+    """The fast path met something it does not accept; run the thorough validator."""
+
+
+# --- header ---------------------------------------------------------------------------
+
+
+def parse_header(raw: bytes, path: Path) -> SessionHeader:
+    """Check line 1 of a hand session.
+
+    Args:
+        raw: the line's bytes.
+        path: the file, for error messages.
+
+    Raises:
+        InputError: with `line=1` and the field at fault, when this is not a hand session
+            this reader can read.
+    """
+
+    def bad(reason: str, field: str | None = "format") -> InputError:
+        return InputError(reason, path=path, line=1, field=field)
+
+    if not raw.strip():
+        raise bad("empty first line; a hand session starts with its header")
+    if b"\x00" in raw:
+        raise bad("binary data, not a recorded session")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise bad("not UTF-8 text, so not a recorded session") from None
+    try:
+        header = json.loads(text)
+    except ValueError:
+        raise bad("line 1 is not a JSON header, so this is not a recorded session") from None
+    if not isinstance(header, dict):
+        raise bad("line 1 is not a JSON object, so this is not a recorded session")
+    if "format" not in header:
+        raise bad("header has no 'format'; expected 'hand-frames'")
+    if header["format"] != FORMAT:
+        raise bad(f"format is {header['format']!r}; this driver reads {FORMAT!r}")
+    version = header.get("version")
+    if type(version) is not int or version != VERSION:
+        raise bad(f"unsupported version {version!r}; this reader supports {VERSION}", "version")
+    if header.get("units") != UNITS:
+        raise bad(f"units are {header.get('units')!r}; expected {UNITS!r}", "units")
+    source = header.get("source")
+    if not isinstance(source, str):
+        raise bad(f"'source' must be a string, got {_kind(source)}", "source")
+    extra = {k: v for k, v in header.items() if k not in ("format", "version", "units", "source")}
+    return SessionHeader(format=FORMAT, version=VERSION, units=UNITS, source=source, extra=extra)
+
+
+# --- fast path ------------------------------------------------------------------------
+
+
+def _fast_hand(h: Any) -> Hand:
+    palm = h["palm"]
+    px, py, pz = palm["position"]
+    nx, ny, nz = palm["normal"]
+    dx, dy, dz = palm["direction"]
+    vx, vy, vz = palm["velocity"]
+    wx, wy, wz = h["wrist"]
+    conf = h["confidence"]
+    grab = h["grab_strength"]
+    pinch = h["pinch_strength"]
+    flat = [
+        px,
+        py,
+        pz,
+        nx,
+        ny,
+        nz,
+        dx,
+        dy,
+        dz,
+        vx,
+        vy,
+        vz,
+        wx,
+        wy,
+        wz,
+        palm["width"],
+        conf,
+        grab,
+        pinch,
+    ]
+    digits = h["digits"]
+    if type(digits) is not list or len(digits) != 5:
+        raise _Slow
+    widths = []
+    extended = []
+    for i, d in enumerate(digits):
+        f = d["finger"]
+        if f != DIGIT_NAMES[i] and not (type(f) is int and f == i):
+            raise _Slow
+        e = d["is_extended"]
+        if type(e) is not bool:
+            raise _Slow
+        extended.append(e)
+        bones = d["bones"]
+        if type(bones) is not list or len(bones) != 4:
+            raise _Slow
+        for b in bones:
+            ax, ay, az = b["prev_joint"]
+            bx, by, bz = b["next_joint"]
+            flat += (ax, ay, az, bx, by, bz)
+            widths.append(b["width"])
+    flat += widths
+    if not _NUM_TYPES.issuperset(map(type, flat)):
+        raise _Slow
+    arr = np.array(flat, dtype=np.float64)
+    if not np.isfinite(arr).all():
+        raise _Slow
+    hid = h["id"]
+    typ = h["type"]
+    if type(hid) is not int or (typ != "left" and typ != "right"):
+        raise _Slow
+    if not (0.0 <= conf <= 1.0 and 0.0 <= grab <= 1.0 and 0.0 <= pinch <= 1.0):
+        raise _Slow
+    if not (flat[15] > 0.0 and min(widths) >= 0.0):
+        raise _Slow
+    nn = nx * nx + ny * ny + nz * nz
+    dd = dx * dx + dy * dy + dz * dz
+    if abs(nn - 1.0) > UNIT_TOLERANCE or abs(dd - 1.0) > UNIT_TOLERANCE:
+        raise _Slow
+    if abs(nx * dx + ny * dy + nz * dz) > UNIT_TOLERANCE:
+        raise _Slow
+    return _hand(hid, typ, conf, grab, pinch, flat[15], arr, extended)
+
+
+_FAST_ERRORS = (_Slow, KeyError, TypeError, ValueError, IndexError, AttributeError, OverflowError)
+
+
+# --- optional accelerator -------------------------------------------------------------
+# msgspec decodes and type-checks a line into typed structs about three times faster than
+# `json.loads` gives dicts. It is only a fast path: a line it does not accept is decoded
+# again with `json` and walked by the validator below, so what is accepted, and every
+# rejection's field and reason, are the same with or without it.
+try:
+    import msgspec
+except ImportError:  # pragma: no cover - depends on the environment
+    msgspec = None  # type: ignore[assignment]
+
+_V3 = tuple[float, float, float]
+_frame_decoder: Any = None
+if msgspec is not None:
+
+    class _MBone(msgspec.Struct):
+        prev_joint: _V3
+        next_joint: _V3
+        width: float
+
+    class _MDigit(msgspec.Struct):
+        finger: int | str
+        is_extended: bool
+        bones: tuple[_MBone, _MBone, _MBone, _MBone]
+
+    class _MPalm(msgspec.Struct):
+        position: _V3
+        normal: _V3
+        direction: _V3
+        velocity: _V3
+        width: float
+
+    class _MHand(msgspec.Struct):
+        id: int
+        type: str
+        confidence: float
+        palm: _MPalm
+        wrist: _V3
+        grab_strength: float
+        pinch_strength: float
+        digits: tuple[_MDigit, _MDigit, _MDigit, _MDigit, _MDigit]
+
+    class _MFrame(msgspec.Struct):
+        frame_id: int
+        timestamp_us: int
+        hands: list[_MHand]
+
+    _frame_decoder = msgspec.json.Decoder(_MFrame)
+    _MSGSPEC_ERRORS: tuple[type[Exception], ...] = (msgspec.DecodeError, _Slow, ValueError)
+else:  # pragma: no cover
+    _MSGSPEC_ERRORS = (_Slow,)
+
+# Which engine parses lines: "msgspec" when installed, else "json". Tests switch it.
+ENGINE = "msgspec" if msgspec is not None else "json"
+
+
+def _struct_hand(h: Any) -> Hand:
+    """`_fast_hand` for a msgspec-decoded hand (types and lengths already checked)."""
+    palm = h.palm
+    conf = h.confidence
+    grab = h.grab_strength
+    pinch = h.pinch_strength
+    width = palm.width
+    nx, ny, nz = n = palm.normal
+    dx, dy, dz = palm.direction
+    flat = [*palm.position, *n, *palm.direction, *palm.velocity, *h.wrist, width, conf, grab, pinch]
+    widths = []
+    extended = []
+    for i, d in enumerate(h.digits):
+        f = d.finger
+        if f != DIGIT_NAMES[i] and f != i:
+            raise _Slow
+        extended.append(d.is_extended)
+        for b in d.bones:
+            flat += b.prev_joint
+            flat += b.next_joint
+            widths.append(b.width)
+    flat += widths
+    # The sum is NaN or infinite when any value is (or, rarely, when finite values
+    # overflow: then the exact test decides).
+    if not math.isfinite(sum(flat)) and not np.isfinite(np.array(flat)).all():
+        raise _Slow
+    arr = np.array(flat, dtype=np.float64)
+    typ = h.type
+    if typ != "left" and typ != "right":
+        raise _Slow
+    if not (0.0 <= conf <= 1.0 and 0.0 <= grab <= 1.0 and 0.0 <= pinch <= 1.0):
+        raise _Slow
+    if not (width > 0.0 and min(widths) >= 0.0):
+        raise _Slow
+    if (
+        abs(nx * nx + ny * ny + nz * nz - 1.0) > UNIT_TOLERANCE
+        or abs(dx * dx + dy * dy + dz * dz - 1.0) > UNIT_TOLERANCE
+        or abs(nx * dx + ny * dy + nz * dz) > UNIT_TOLERANCE
+    ):
+        raise _Slow
+    return _hand(h.id, typ, conf, grab, pinch, width, arr, extended)
+
+
+def _hand(
+    hid: int,
+    typ: Any,
+    conf: float,
+    grab: float,
+    pinch: float,
+    width: float,
+    arr: np.ndarray,
+    extended: list[bool],
+) -> Hand:
+    arr.setflags(write=False)
+    return Hand(
+        id=hid,
+        type=typ,
+        confidence=float(conf),
+        palm_position_mm=arr[0:3],
+        palm_normal=arr[3:6],
+        palm_direction=arr[6:9],
+        palm_velocity_mm_s=arr[9:12],
+        palm_width_mm=float(width),
+        wrist_mm=arr[12:15],
+        grab_strength=float(grab),
+        pinch_strength=float(pinch),
+        bones_mm=arr[_N_HEAD : _N_HEAD + _N_JOINTS].reshape(5, 4, 2, 3),
+        bone_widths_mm=arr[_N_HEAD + _N_JOINTS :].reshape(5, 4),
+        is_extended=tuple(extended),  # type: ignore[arg-type]
+    )
+
+
+def _struct_frame(text: str, line: int, last_ts: int | None) -> HandFrame:
+    fr = _frame_decoder.decode(text)
+    ts = fr.timestamp_us
+    raw_hands = fr.hands
+    if len(raw_hands) > 2 or (last_ts is not None and ts <= last_ts):
+        raise _Slow
+    hands = tuple([_struct_hand(h) for h in raw_hands])
+    if len(hands) == 2 and (hands[0].type == hands[1].type or hands[0].id == hands[1].id):
+        raise _Slow
+    return HandFrame(frame_id=fr.frame_id, timestamp_us=ts, hands=hands, line=line)
+
+
+class _Malformed(Exception):
+    """The line is not JSON (internal)."""
+
+
+def _parse_text(text: str, line: int, last_ts: int | None) -> HandFrame:
+    """One frame line -> HandFrame; raises _Malformed, or _Bad with `.obj` set."""
+    if ENGINE == "msgspec":
+        try:
+            return _struct_frame(text, line, last_ts)
+        except _MSGSPEC_ERRORS:
+            pass
+    try:
+        obj = json.loads(text)
+    except ValueError as e:
+        msg = getattr(e, "msg", str(e))
+        col = getattr(e, "colno", None)
+        where = f" at column {col}" if col is not None else ""
+        raise _Malformed(f"not valid JSON: {msg}{where}") from None
+    try:
+        return _parse_frame(obj, line, last_ts)
+    except _Bad as bad:
+        bad.obj = obj
+        raise
+
+
+# --- thorough validator ---------------------------------------------------------------
+
+
+def _kind(v: Any) -> str:
+    if v is None:
+        return "null"
+    if isinstance(v, bool):
+        return f"a boolean ({'true' if v else 'false'})"
+    if isinstance(v, str):
+        return f"a string ({v[:20]!r})"
+    if isinstance(v, list):
+        return f"a list of {len(v)}"
+    if isinstance(v, dict):
+        return "an object"
+    return type(v).__name__
+
+
+def _get(obj: dict[str, Any], key: str, path: str) -> Any:
+    field = f"{path}.{key}" if path else key
+    if key not in obj:
+        raise _Bad(field, "missing")
+    return obj[key]
+
+
+def _obj(v: Any, field: str) -> dict[str, Any]:
+    if type(v) is not dict:
+        raise _Bad(field, f"expected an object, got {_kind(v)}")
+    return v
+
+
+def _number(v: Any, field: str, what: str = "") -> float:
+    if type(v) not in _NUM_TYPES:
+        raise _Bad(field, f"expected a number{what}, got {_kind(v)}")
+    try:
+        x = float(v)
+    except OverflowError:
+        raise _Bad(field, f"number{what} out of range") from None
+    if not math.isfinite(x):
+        raise _Bad(field, f"not finite{what}: {v!r} (NaN and infinity are not accepted)")
+    return x
+
+
+def _vector(v: Any, field: str) -> list[float]:
+    if type(v) is not list:
+        raise _Bad(field, f"expected a list of 3 numbers, got {_kind(v)}")
+    if len(v) != 3:
+        raise _Bad(field, f"expected 3 numbers, got {len(v)}")
+    return [_number(x, field, f" at component {i}") for i, x in enumerate(v)]
+
+
+def _unit_interval(v: Any, field: str) -> float:
+    x = _number(v, field)
+    if not 0.0 <= x <= 1.0:
+        raise _Bad(field, f"{x!r} outside [0, 1]")
+    return x
+
+
+def _check_hand(h: Any, p: str) -> None:
+    """Raise _Bad for the first thing wrong with hand object `h` at path `p`."""
+    h = _obj(h, p)
+    hid = _get(h, "id", p)
+    if type(hid) is not int:
+        raise _Bad(f"{p}.id", f"expected an integer, got {_kind(hid)}")
+    typ = _get(h, "type", p)
+    if typ not in ("left", "right") or type(typ) is not str:
+        raise _Bad(f"{p}.type", f"{typ!r}; expected 'left' or 'right'")
+    _unit_interval(_get(h, "confidence", p), f"{p}.confidence")
+    palm = _obj(_get(h, "palm", p), f"{p}.palm")
+    pp = f"{p}.palm"
+    _vector(_get(palm, "position", pp), f"{pp}.position")
+    n = _vector(_get(palm, "normal", pp), f"{pp}.normal")
+    d = _vector(_get(palm, "direction", pp), f"{pp}.direction")
+    _vector(_get(palm, "velocity", pp), f"{pp}.velocity")
+    width = _number(_get(palm, "width", pp), f"{pp}.width")
+    if not width > 0.0:
+        raise _Bad(f"{pp}.width", f"{width!r}; a palm width must be positive")
+    for name, v in (("normal", n), ("direction", d)):
+        norm2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+        if abs(norm2 - 1.0) > UNIT_TOLERANCE:
+            raise _Bad(f"{pp}.{name}", f"not a unit vector (norm {math.sqrt(norm2):.4f})")
+    dot = n[0] * d[0] + n[1] * d[1] + n[2] * d[2]
+    if abs(dot) > UNIT_TOLERANCE:
+        raise _Bad(f"{pp}.direction", f"not perpendicular to the normal (dot {dot:.4f})")
+    _vector(_get(h, "wrist", p), f"{p}.wrist")
+    _unit_interval(_get(h, "grab_strength", p), f"{p}.grab_strength")
+    _unit_interval(_get(h, "pinch_strength", p), f"{p}.pinch_strength")
+    digits = _get(h, "digits", p)
+    if type(digits) is not list:
+        raise _Bad(f"{p}.digits", f"expected a list of 5 digits, got {_kind(digits)}")
+    if len(digits) != 5:
+        raise _Bad(f"{p}.digits", f"expected 5 digits (thumb..pinky), got {len(digits)}")
+    for i, d_ in enumerate(digits):
+        dp = f"{p}.digits[{i}]"
+        d_ = _obj(d_, dp)
+        f = _get(d_, "finger", dp)
+        if f != DIGIT_NAMES[i] and not (type(f) is int and f == i):
+            raise _Bad(
+                f"{dp}.finger",
+                f"{f!r}; digit {i} must be {DIGIT_NAMES[i]!r} (or {i}), "
+                "in the order thumb, index, middle, ring, pinky",
+            )
+        e = _get(d_, "is_extended", dp)
+        if type(e) is not bool:
+            raise _Bad(f"{dp}.is_extended", f"expected true or false, got {_kind(e)}")
+        bones = _get(d_, "bones", dp)
+        if type(bones) is not list or len(bones) != 4:
+            got = len(bones) if type(bones) is list else _kind(bones)
+            raise _Bad(f"{dp}.bones", f"expected 4 bones (metacarpal..distal), got {got}")
+        for j, b in enumerate(bones):
+            bp = f"{dp}.bones[{j}]"
+            b = _obj(b, bp)
+            _vector(_get(b, "prev_joint", bp), f"{bp}.prev_joint")
+            _vector(_get(b, "next_joint", bp), f"{bp}.next_joint")
+            w = _number(_get(b, "width", bp), f"{bp}.width")
+            if w < 0.0:
+                raise _Bad(f"{bp}.width", f"{w!r}; a width cannot be negative")
+
+
+# --- frames ---------------------------------------------------------------------------
+
+
+def _frame_head(obj: Any, last_ts: int | None) -> tuple[int, int, list[Any]]:
+    """frame_id, timestamp_us and hands of a frame object, or _Bad."""
+    if type(obj) is not dict:
+        raise _Bad(None, f"expected a JSON object per line, got {_kind(obj)}")
+    fid = _get(obj, "frame_id", "")
+    if type(fid) is not int:
+        raise _Bad("frame_id", f"expected an integer, got {_kind(fid)}")
+    ts = _get(obj, "timestamp_us", "")
+    if type(ts) is not int:
+        raise _Bad("timestamp_us", f"expected an integer [us], got {_kind(ts)}")
+    if last_ts is not None and ts <= last_ts:
+        raise _Bad(
+            "timestamp_us",
+            f"{ts} does not increase (last accepted frame was at {last_ts} us)",
+        )
+    hands = _get(obj, "hands", "")
+    if type(hands) is not list:
+        raise _Bad("hands", f"expected a list of hands, got {_kind(hands)}")
+    if len(hands) > 2:
+        raise _Bad("hands", f"{len(hands)} hands; a frame has at most 2")
+    return fid, ts, hands
+
+
+def _check_pair(hands: tuple[Hand, ...]) -> None:
+    if len(hands) == 2:
+        if hands[0].type == hands[1].type:
+            raise _Bad("hands[1].type", f"a second {hands[1].type} hand in one frame")
+        if hands[0].id == hands[1].id:
+            raise _Bad("hands[1].id", f"two hands with id {hands[1].id} in one frame")
+
+
+def hand_from_json(obj: Any, path: str = "hand") -> Hand:
+    """A `Hand` from its JSON object (as `json.loads` gives it).
+
+    Args:
+        obj: the decoded hand object.
+        path: the field path of `obj`, used in error messages (e.g. "hands[1]").
+
+    Raises:
+        InputError: naming the first offending field below `path`.
+    """
+    try:
+        return _fast_hand(obj)
+    except _FAST_ERRORS:
+        pass
+    try:
+        _check_hand(obj, path)
+    except _Bad as bad:
+        raise InputError(bad.reason, field=bad.field) from None
+    raise InputError("hand not accepted", field=path)  # pragma: no cover - validators agree
+
+
+def frame_from_json(obj: Any, line: int = 0, last_timestamp_us: int | None = None) -> HandFrame:
+    """A `HandFrame` from one decoded frame line.
+
+    Args:
+        obj: the decoded JSON object.
+        line: the line number to record in the frame.
+        last_timestamp_us: the last accepted frame's time; this frame must be later.
+
+    Raises:
+        InputError: naming the first offending field (dotted path, e.g.
+            "hands[1].digits[2].bones[3].next_joint").
+    """
+    try:
+        return _parse_frame(obj, line, last_timestamp_us)
+    except _Bad as bad:
+        raise InputError(bad.reason, line=line or None, field=bad.field) from None
+
+
+def _parse_frame(obj: Any, line: int, last_ts: int | None) -> HandFrame:
+    try:
+        fid = obj["frame_id"]
+        ts = obj["timestamp_us"]
+        raw_hands = obj["hands"]
+        if type(fid) is not int or type(ts) is not int or type(raw_hands) is not list:
+            raise _Slow
+        if len(raw_hands) > 2 or (last_ts is not None and ts <= last_ts):
+            raise _Slow
+        hands = tuple([_fast_hand(h) for h in raw_hands])
+    except _FAST_ERRORS:
+        fid, ts, raw_hands = _frame_head(obj, last_ts)
+        for i, h in enumerate(raw_hands):
+            _check_hand(h, f"hands[{i}]")
+        # Both validators accept the same lines; reaching here means they disagree.
+        raise _Bad(None, "frame not accepted") from None  # pragma: no cover
+    _check_pair(hands)
+    return HandFrame(frame_id=fid, timestamp_us=ts, hands=hands, line=line)
+
+
+def _best_time(obj: Any, last_ts: int | None) -> tuple[int | None, int | None]:
+    """(timestamp_us, frame_id) to give a rejected line."""
+    if type(obj) is not dict:
+        return last_ts, None
+    ts = obj.get("timestamp_us")
+    fid = obj.get("frame_id")
+    fid = fid if type(fid) is int else None
+    if type(ts) is int and (last_ts is None or ts > last_ts):
+        return ts, fid
+    return last_ts, fid
+
+
+class HandFileDriver(Driver):
+    """Replays a recorded hand session, streaming it line by line.
+
+    Args:
+        config: which file.
+
+    Attributes:
+        header: the session header, once `open` has run.
+    """
+
+    kind = "hands"
+
+    def __init__(self, config: HandFileConfig) -> None:
+        self.config = config
+        self.header: SessionHeader | None = None
+        self._file: IO[bytes] | None = None
+        self._started = False
+
+    @property
+    def description(self) -> str:
+        return f"hands:{self.config.path}"
+
+    def open(self) -> None:
+        """Open the file and check its header.
+
+        Raises:
+            InputError: the file is missing, a folder, unreadable, or not a hand session
+                (then with `line=1` and the header field at fault).
+        """
+        if self._file is not None:
+            return
+        path = self.config.path
+        try:
+            f = open(path, "rb")  # noqa: SIM115 - closed in close()
+        except FileNotFoundError:
+            raise InputError("no such file", path=path) from None
+        except IsADirectoryError:
+            raise InputError("is a folder, not a session file", path=path) from None
+        except OSError as e:
+            raise InputError(f"cannot be read: {e.strerror}", path=path) from None
+        try:
+            self.header = parse_header(f.readline(_MAX_HEADER_BYTES), path)
+        except BaseException:
+            f.close()
+            raise
+        self._file = f
+        self._started = False
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+    def frames(self) -> Iterator[Frame]:
+        """Frames in file order; a bad line becomes a `RejectedFrame` and reading goes on.
+
+        Calling it again starts again from the first frame.
+        """
+        if self._started:
+            self.close()
+        self.open()
+        self._started = True
+        f = self._file
+        if f is None:  # pragma: no cover - open() sets it or raises
+            return
+        path = str(self.config.path)
+        last_ts: int | None = None
+        lineno = 1
+        for raw in f:
+            lineno += 1
+            try:
+                text = raw.decode("utf-8")
+            except UnicodeDecodeError as e:
+                yield RejectedFrame(path, lineno, None, f"not UTF-8 text ({e.reason})", last_ts)
+                continue
+            if text.isspace() or not text:
+                continue
+            try:
+                frame = _parse_text(text, lineno, last_ts)
+            except _Malformed as e:
+                yield RejectedFrame(path, lineno, None, str(e), last_ts)
+                continue
+            except _Bad as bad:
+                ts, fid = _best_time(bad.obj, last_ts)
+                yield RejectedFrame(path, lineno, bad.field, bad.reason, ts, fid)
+                continue
+            last_ts = frame.timestamp_us
+            yield frame
+
+
+# --- writing --------------------------------------------------------------------------
+
+
+def _r(values: Any, decimals: int) -> Any:
+    return np.round(np.asarray(values, dtype=np.float64), decimals).tolist()
+
+
+def hand_to_json(hand: Hand, decimals: int = 4) -> dict[str, Any]:
+    """The JSON object of one hand, floats rounded to `decimals` places (mm, mm/s).
+
+    `hand_from_json(hand_to_json(h))` equals `h` field by field after that rounding
+    (`np.round(x, decimals)`), and writing the result again gives the same text.
+    """
+    bones = _r(hand.bones_mm, decimals)  # (5, 4, 2, 3)
+    widths = _r(hand.bone_widths_mm, decimals)
+    return {
+        "id": int(hand.id),
+        "type": hand.type,
+        "confidence": _r(hand.confidence, decimals),
+        "palm": {
+            "position": _r(hand.palm_position_mm, decimals),
+            "normal": _r(hand.palm_normal, decimals),
+            "direction": _r(hand.palm_direction, decimals),
+            "velocity": _r(hand.palm_velocity_mm_s, decimals),
+            "width": _r(hand.palm_width_mm, decimals),
+        },
+        "wrist": _r(hand.wrist_mm, decimals),
+        "grab_strength": _r(hand.grab_strength, decimals),
+        "pinch_strength": _r(hand.pinch_strength, decimals),
+        "digits": [
+            {
+                "finger": DIGIT_NAMES[d],
+                "is_extended": bool(hand.is_extended[d]),
+                "bones": [
+                    {
+                        "prev_joint": bones[d][b][0],
+                        "next_joint": bones[d][b][1],
+                        "width": widths[d][b],
+                    }
+                    for b in range(4)
+                ],
+            }
+            for d in range(5)
+        ],
+    }
+
+
+def frame_to_json(frame: HandFrame, decimals: int = 4) -> dict[str, Any]:
+    """The JSON object of one frame (see `hand_to_json`)."""
+    return {
+        "frame_id": int(frame.frame_id),
+        "timestamp_us": int(frame.timestamp_us),
+        "hands": [hand_to_json(h, decimals) for h in frame.hands],
+    }
+
+
+def _dumps(obj: Any) -> str:
+    return json.dumps(obj, separators=(",", ":"), allow_nan=False)
+
+
+class HandSessionWriter:
+    """Writes a hand session: the header on entry, then one line per `write`.
+
+    Args:
+        path: the file to (over)write.
+        source: the header's "source" (what produced the frames).
+        header_extra: more header keys (e.g. "rate_hz", "generator").
+        decimals: decimal places kept for floats (4: 0.1 um).
+
+    Example:
+        with HandSessionWriter(tmp / "s.jsonl", source="synthetic") as w:
+            for frame in frames:
+                w.write(frame)
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        source: str = "synthetic",
+        header_extra: dict[str, Any] | None = None,
+        decimals: int = 4,
+    ) -> None:
+        self.path = Path(path)
+        self.decimals = decimals
+        extra = dict(header_extra or {})
+        clash = sorted(set(extra) & {"format", "version", "units", "source"})
+        if clash:
+            raise InputError(f"header_extra may not set {clash}", path=self.path, field=clash[0])
+        self._header = {
+            "format": FORMAT,
+            "version": VERSION,
+            "units": UNITS,
+            "source": source,
+            **extra,
+        }
+        self._file: IO[str] | None = None
+        self._last_ts: int | None = None
+        self.frames_written = 0
+
+    def __enter__(self) -> HandSessionWriter:
+        self.open()
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def open(self) -> IO[str]:
+        """Create the file and write the header (once); returns the open file."""
+        if self._file is None:
+            self._file = open(self.path, "w", encoding="utf-8", newline="\n")  # noqa: SIM115
+            self._file.write(_dumps(self._header) + "\n")
+        return self._file
+
+    def write(self, frame: HandFrame) -> None:
+        """Append one frame.
+
+        Raises:
+            InputError: the frame is not later than the previous one, or holds a NaN.
+        """
+        f = self.open()
+        if self._last_ts is not None and frame.timestamp_us <= self._last_ts:
+            raise InputError(
+                f"timestamp {frame.timestamp_us} us is not after {self._last_ts} us",
+                path=self.path,
+                field="timestamp_us",
+            )
+        try:
+            text = _dumps(frame_to_json(frame, self.decimals))
+        except ValueError as e:
+            raise InputError(f"frame {frame.frame_id}: {e}", path=self.path) from None
+        f.write(text + "\n")
+        self._last_ts = frame.timestamp_us
+        self.frames_written += 1
+
+    def write_all(self, frames: Iterable[HandFrame]) -> int:
+        for frame in frames:
+            self.write(frame)
+        return self.frames_written
+
+    def close(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+
+
+# --- registration ---------------------------------------------------------------------
+
+
+def _from_arg(arg: str | None) -> HandFileConfig:
+    if not arg:
+        raise InputError("hands needs a path: --input hands:FILE.jsonl")
+    return HandFileConfig(Path(arg))
+
+
+register(
+    DriverEntry(
+        kind="hands",
+        config_cls=HandFileConfig,
+        driver_cls=HandFileDriver,
+        from_arg=_from_arg,
+        file_format=FORMAT,
+        help="replay a recorded hand-tracking session: --input hands:FILE.jsonl",
+    )
+)
