@@ -39,6 +39,32 @@ def _input_options(p: argparse.ArgumentParser, required: bool) -> None:
     p.add_argument("--input", metavar="KIND[:ARG]", help="input driver instead of a session file")
 
 
+def _add_synth_hands_parser(sub: Any) -> None:
+    p = sub.add_parser("hands", help="recorded hand sessions from a kinematic hand model")
+    p.add_argument("--out", type=Path, required=True, help="session file to write (.jsonl)")
+    p.add_argument("--plan", type=Path, help="close the loop: navigation plan YAML")
+    p.add_argument("--target", help="close the loop: the plan target to reach")
+    p.add_argument(
+        "--script",
+        choices=["all-commands"],
+        help="open loop: a fixed script (default when no --target is given)",
+    )
+    p.add_argument("--hold-s", type=float, default=1.0, help="script: seconds each command is held")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--rate-hz", type=float, default=60.0, help="tracker frame rate")
+    p.add_argument(
+        "--hand-size", type=float, default=1.0, help="hand scale, 0.8 (small) .. 1.2 (large)"
+    )
+    p.add_argument("--noise-mm", type=float, default=0.7, help="tracking noise sd")
+    p.add_argument("--tremor-mm", type=float, default=0.4, help="physiological tremor amplitude")
+    p.add_argument("--lost-frames", type=float, default=0.0, help="probability a frame is lost")
+    p.add_argument("--lost-hands", type=float, default=0.0, help="probability a hand is lost")
+    p.add_argument("--transition-frames", type=int, default=6, help="frames a gesture change takes")
+    p.add_argument("--reaction-delay-s", type=float, default=0.25, help="operator's reaction delay")
+    p.add_argument("--tolerance-mm", type=float, default=2.0, help="operator stops within this")
+    p.add_argument("--json", action="store_true", help="print what was made as JSON")
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog=PROG,
@@ -70,9 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("synth", help="make synthetic recorded sessions")
     ssub = p.add_subparsers(dest="synth_kind", required=True, metavar="KIND")
-    from console import synth as synth_mod
-
-    synth_mod.add_hands_parser(ssub)
+    _add_synth_hands_parser(ssub)
 
     p = sub.add_parser("sim", help="simulation utilities")
     simsub = p.add_subparsers(dest="sim_cmd", required=True, metavar="COMMAND")
@@ -156,7 +180,9 @@ def _print_summary(s: dict[str, Any]) -> None:
     print(f"duration           {s['duration_s']:.3f} s (replayed in {s['wall_s']:.3f} s)")
     print(f"events             {len(s['events'])}")
     for e in s["events"]:
-        print(f"  t={e['t']:8.3f} s  frame {e['frame_id']:6d}  {e['event']:7s} {e['command']} ({e['reason']})")
+        print(
+            f"  t={e['t']:8.3f} s  frame {e['frame_id']:6d}  {e['event']:7s} {e['command']} ({e['reason']})"
+        )
     print(f"target             {s['target']}")
     print(f"tip error          {s['tip_error_mm']:.2f} mm")
     print(f"axis error         {s['axis_error_deg']:.2f} deg")

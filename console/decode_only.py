@@ -15,7 +15,9 @@ def decode_events(driver: Driver, config: SessionConfig) -> Iterator[Event]:
     """Events in frame order; timeouts fire at their deadline, before the late frame."""
     table = load_gesture_table(config.gestures_path)
     decoder = GestureDecoder(table)
-    machine = DebouncedMachine(table.commands, Source.GESTURE, config.required_frames, config.timeout_s)
+    machine = DebouncedMachine(
+        table.commands, Source.GESTURE, config.required_frames, config.timeout_s
+    )
     t0_us: int | None = None
     t_s = 0.0
     with driver:

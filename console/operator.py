@@ -72,7 +72,7 @@ class OperatorConfig:
     """
 
     reaction_delay_s: float = 0.25
-    tolerance_mm: float = 1.5
+    tolerance_mm: float = 2.0
     timing_noise: float = 0.05
     timing_jitter_s: float = 0.008
     settle_s: float = 0.15
@@ -126,6 +126,9 @@ class SimulatedOperator:
         self._poses = {c: pose_for_rule(r, RIGHT_PALM_MM) for c, r in table.commands.items()}
         self._dirs = {c: np.asarray(coarse.directions[c.value]) for c in table.commands}
         self._seen: deque[tuple[float, npt.NDArray[np.float64]]] = deque()
+        self._bar: deque[tuple[float, Command | None, int]] = deque()
+        self._hold_s = 0.0
+        self._gesture_from_s = 0.0
         self.command: Command | None = None
         self._release_at_s = 0.0
         self._next_decision_s = config.idle_start_s
@@ -135,15 +138,31 @@ class SimulatedOperator:
 
     # -- perception ---------------------------------------------------------------------
 
-    def observe(self, t_s: float, tip_pos_base_m: npt.NDArray[np.float64]) -> None:
-        """Tell it where the tip is now; it will see this `reaction_delay_s` later."""
+    def observe(
+        self,
+        t_s: float,
+        tip_pos_base_m: npt.NDArray[np.float64],
+        building: Command | None = None,
+        count: int = 0,
+    ) -> None:
+        """Tell it what the display shows now; it sees this `reaction_delay_s` later.
+
+        Args:
+            t_s: session time [s].
+            tip_pos_base_m: (3,) needle tip.
+            building: the command the debounce bar is filling for (or engaged).
+            count: the bar's count of consecutive matching frames.
+        """
         self._seen.append((t_s, np.array(tip_pos_base_m, dtype=float)))
+        self._bar.append((t_s, building, count))
 
     def _visible(self, t_s: float) -> list[tuple[float, npt.NDArray[np.float64]]]:
         """What it can see by now: observations at least `reaction_delay_s` old."""
         horizon = t_s - self.config.reaction_delay_s
         while len(self._seen) > 1 and self._seen[1][0] <= horizon - 0.2:
             self._seen.popleft()
+        while len(self._bar) > 1 and self._bar[1][0] <= horizon - 1.0:
+            self._bar.popleft()
         return [(t, p) for (t, p) in self._seen if t <= horizon]
 
     def _perceived(self, t_s: float) -> npt.NDArray[np.float64] | None:
@@ -191,12 +210,18 @@ class SimulatedOperator:
 
     # -- acting -------------------------------------------------------------------------
 
-    def poses(self, t_s: float, target_base_m: npt.NDArray[np.float64]) -> tuple[HandPose, HandPose]:
+    def poses(
+        self, t_s: float, target_base_m: npt.NDArray[np.float64]
+    ) -> tuple[HandPose, HandPose]:
         """The (left, right) poses to show at time `t_s`."""
         c = self.config
+        if self.command is not None:
+            self._plan_release(t_s)
         if self.command is not None and t_s >= self._release_at_s:
             self.command = None
-            self._next_decision_s = t_s + self.transition_s + 0.05
+            # After letting go it waits until it can see the tip after the release, at
+            # rest, and a moment more.
+            self._next_decision_s = t_s + c.reaction_delay_s + self.transition_s + c.settle_s
         if self.command is None and not self.done and t_s >= self._next_decision_s:
             self._decide(t_s, target_base_m)
         if self.done and self.done_at_s is None:
@@ -219,17 +244,38 @@ class SimulatedOperator:
         command, distance = move
         c = self.config
         hold = self._hold_time_s(distance)
-        hold *= 1.0 + c.timing_noise * float(self.rng.standard_normal())
-        # The command engages once the hand has half-changed and N frames matched; it
-        # releases as soon as the hand, half-changed back, stops matching.
-        engage_after = 0.5 * self.transition_s + self.required_frames / self.rate_hz
-        release_lag = 0.5 * self.transition_s
-        jitter = c.timing_jitter_s * float(self.rng.standard_normal())
+        self._hold_s = hold * (1.0 + c.timing_noise * float(self.rng.standard_normal()))
+        self._hold_s += c.timing_jitter_s * float(self.rng.standard_normal())
         self.command = command
-        self._release_at_s = t_s + engage_after + max(hold - release_lag, 0.0) + jitter
+        self._gesture_from_s = t_s
+        # Until it sees the bar start filling, it expects the engage after the hand has
+        # changed and N frames have matched.
+        engage_s = t_s + 0.5 * self.transition_s + self.required_frames / self.rate_hz
+        self._release_at_s = engage_s + self._release_offset_s()
         self.moves += 1
-        # After releasing it waits to see the tip at rest, then a moment more.
-        self._next_decision_s = self._release_at_s + c.settle_s
+
+    def _release_offset_s(self) -> float:
+        # It lets go `release_lag` early: the command releases once its hand, half-way back,
+        # stops matching. Never so early that the command does not engage at all.
+        release_lag = 0.5 * self.transition_s
+        return max(self._hold_s - release_lag, -release_lag)
+
+    def _plan_release(self, t_s: float) -> None:
+        """Watching the debounce bar fill for its command, it predicts the engage instant."""
+        horizon = t_s - self.config.reaction_delay_s
+        start = None
+        for t, building, count in self._bar:
+            if t > horizon:
+                break
+            if t < self._gesture_from_s:
+                continue
+            if building == self.command and count >= 1:
+                start = t - (count - 1) / self.rate_hz
+            else:
+                start = None
+        if start is not None:
+            engage_s = start + (self.required_frames - 1) / self.rate_hz
+            self._release_at_s = engage_s + self._release_offset_s()
 
     @property
     def finished(self) -> bool:

@@ -58,7 +58,9 @@ class RerunRecorder:
         for t in session.plan.targets:
             pts += [t.entry_base_m, t.target_base_m]
             labels += [f"{t.name} entry", f"{t.name} target"]
-        self.rec.log("plan/targets", rr.Points3D(np.array(pts), labels=labels, radii=0.003), static=True)
+        self.rec.log(
+            "plan/targets", rr.Points3D(np.array(pts), labels=labels, radii=0.003), static=True
+        )
         names = [session.robot.model.joint(i).name for i in range(7)]
         self._joint_paths = [f"robot/q_rad/{n}" for n in names]
 
@@ -101,7 +103,9 @@ class RerunRecorder:
         self.rec.set_time("sim_time", duration=event.t_s)
         self.rec.log(
             "commands/events",
-            rr.TextLog(f"{event.kind.value} {event.command.value} ({event.reason.value})", level="INFO"),
+            rr.TextLog(
+                f"{event.kind.value} {event.command.value} ({event.reason.value})", level="INFO"
+            ),
         )
         self.rec.log(
             "commands/engaged",

@@ -4,7 +4,7 @@ Time is the frames' own: for each frame the robot is advanced (1 kHz physics) up
 frame's time under the command in force, then the frame is decoded and the command for
 the next interval is set. A replay is therefore a function of its recording and its
 configuration, and runs as fast as the machine allows; live operation paces the same loop
-with a clock (see `console.replay.Player`).
+with a clock (see `console.player.Player`).
 """
 
 from __future__ import annotations
@@ -15,13 +15,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
-import numpy as np
-
 from console.commands import Command, Reason, Source
 from console.decode.gestures import Candidate, GestureDecoder, GestureTable, load_gesture_table
 from console.machines import DebouncedMachine, Event, Progress
 from inputs.driver import Driver
-from inputs.frames import Frame, HandFrame, RejectedFrame
+from inputs.frames import Frame, RejectedFrame
 from mapping.coarse import CoarseConfig, CoarseMapper, load_coarse_config
 from sim.command import HOLD, RobotState, RobotStatus
 from sim.metrics import axis_error_deg, tip_error_mm
@@ -93,7 +91,12 @@ class Message:
     text: str
 
     def to_json(self) -> dict[str, Any]:
-        return {"t": round(self.t_s, 6), "frame_id": self.frame_id, "level": self.level, "text": self.text}
+        return {
+            "t": round(self.t_s, 6),
+            "frame_id": self.frame_id,
+            "level": self.level,
+            "text": self.text,
+        }
 
 
 @dataclass
@@ -135,6 +138,10 @@ class Session:
         self.mapper = CoarseMapper(self.loaded.coarse)
         self.plan = self.loaded.plan
         self.robot = NeedleHolder(self.loaded.robot, self.plan)
+        if self.driver is not None:
+            # Opened here so that a file that is not a session fails before anything runs,
+            # and its header (which may name its target) is known.
+            self.driver.open()
         self.target: Target = self._choose_target()
         self.stats = _Stats()
         self.t0_us: int | None = None
@@ -186,7 +193,7 @@ class Session:
         if status != self._last_status:
             self._last_status = status
             if status == RobotStatus.NOT_REACHABLE:
-                msg = self.robot.message
+                msg = self.robot.state().message
                 self.stats.messages.append(Message(t_s, None, "warning", msg))
                 self._emit(self.machine.force_release(Reason.NOT_REACHABLE, t_s))
                 self.mapper.reset()
@@ -229,7 +236,6 @@ class Session:
         if self.driver is None:
             raise RuntimeError("this session has no driver; feed it with process()")
         if self._frames is None:
-            self.driver.open()
             self._frames = iter(self.driver.frames())
 
     def step(self) -> bool:
@@ -307,9 +313,7 @@ class Session:
             "frames": self.stats.frames,
             "rejected_frames": self.stats.rejected,
             "duration_s": round(self.t_s, 6),
-            "events": [
-                {**e.to_json(), "reason": e.reason.value} for e in self.stats.events
-            ],
+            "events": [{**e.to_json(), "reason": e.reason.value} for e in self.stats.events],
             "target": self.target.name,
             "tip_error_mm": round(tip_mm, 4),
             "axis_error_deg": round(axis_deg, 4),
@@ -320,7 +324,3 @@ class Session:
             "messages": [m.to_json() for m in self.stats.messages],
             "wall_s": round(wall, 4),
         }
-
-
-
-

@@ -42,7 +42,7 @@ class CoarseConfig:
 
     speed_m_s: float = 0.5
     accel_m_s2: float = 2.0
-    decel_m_s2: float = 4.0
+    decel_m_s2: float = 2.0
     frame: TwistFrame = "base"
     directions: dict[str, tuple[float, float, float]] = field(
         default_factory=lambda: dict(DEFAULT_DIRECTIONS)
@@ -62,8 +62,11 @@ def load_coarse_config(path: str | Path | None = None) -> CoarseConfig:
         ConfigError: naming the file, line and key of the first problem.
     """
     doc = YamlDoc.from_file(path or DEFAULT_MAPPING_PATH)
-    sec = doc.root().mapping().key("coarse").mapping(
-        allowed=("speed_m_s", "accel_m_s2", "decel_m_s2", "frame", "directions")
+    sec = (
+        doc.root()
+        .mapping()
+        .key("coarse")
+        .mapping(allowed=("speed_m_s", "accel_m_s2", "decel_m_s2", "frame", "directions"))
     )
     # Upper bounds are the Franka's Cartesian limits (1.7 m/s, 13 m/s²).
     speed = sec.key("speed_m_s").number(positive=True, max_value=1.7)
@@ -92,10 +95,12 @@ class CoarseMapper:
         self.config = config or CoarseConfig()
         self._dirs = {k: np.asarray(v, dtype=float) for k, v in self.config.directions.items()}
         self.velocity_m_s: npt.NDArray[np.float64] = np.zeros(3)
+        self._at_rest = True
 
     def reset(self) -> None:
         """Forget the ramp: the next twist starts from rest (after an emergency stop)."""
         self.velocity_m_s = np.zeros(3)
+        self._at_rest = True
 
     def handles(self, command: str) -> bool:
         return command in self._dirs
@@ -108,6 +113,8 @@ class CoarseMapper:
             dt_s: time since the last update [s]; 0 keeps the velocity as it is.
         """
         c = self.config
+        if command is None and self._at_rest:
+            return HOLD  # per-frame fast path: most frames ask for nothing
         target = self._dirs[command] * c.speed_m_s if command is not None else np.zeros(3)
         dv = target - self.velocity_m_s
         dv_norm = float(np.linalg.norm(dv))
@@ -122,5 +129,7 @@ class CoarseMapper:
             self.velocity_m_s = np.zeros(3)
             return HOLD
         if not v.any():
+            self._at_rest = True
             return HOLD
+        self._at_rest = False
         return TipTwist((float(v[0]), float(v[1]), float(v[2])), (0.0, 0.0, 0.0), c.frame)

@@ -2,10 +2,11 @@
 coarse:
   # Paper 2.5.3: gestures move the tip at 0.5 m/s in the robot base frame.
   speed_m_s: 0.5
-  # Ramps: up at accel, down at decel once the command releases. A stop from full speed
-  # takes 0.125 s and 31 mm at 4 m/s².
+  # Ramps: up at accel, down at decel once the command releases. The Panda's joint 2
+  # (7.5 rad/s²) caps the tip near 2.2 m/s² around home, so both are 2 m/s²: a stop from
+  # full speed takes 0.25 s and 62 mm.
   accel_m_s2: 2.0
-  decel_m_s2: 4.0
+  decel_m_s2: 2.0
   frame: base
   directions:
     forward:  [1, 0, 0]

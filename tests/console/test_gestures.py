@@ -122,10 +122,22 @@ def test_rejected_frame_matches_nothing():
 @pytest.mark.parametrize(
     "text, field",
     [
-        ("extended_ratio: 0.7\nmin_palm_similarity: 0.7\ncommands:\n  forward: {hand: right, palm: sideways, fingers: [1,0,0,0]}\n", "commands.forward.palm"),
-        ("extended_ratio: 0.7\nmin_palm_similarity: 0.7\ncommands:\n  jump: {hand: right, palm: down, fingers: [1,0,0,0]}\n", "commands.jump"),
-        ("extended_ratio: 0.7\nmin_palm_similarity: 0.7\ncommands:\n  forward: {hand: right, palm: down, fingers: [1,0,0]}\n", "commands.forward.fingers"),
-        ("extended_ratio: 0.7\nmin_palm_similarity: 0.7\ncommands:\n  forward: {hand: right, palm: down, fingers: [1,0,0,0]}\n  up: {hand: right, palm: down, fingers: [1,0,0,0]}\n", "commands.up"),
+        (
+            "extended_ratio: 0.7\nmin_palm_similarity: 0.7\ncommands:\n  forward: {hand: right, palm: sideways, fingers: [1,0,0,0]}\n",
+            "commands.forward.palm",
+        ),
+        (
+            "extended_ratio: 0.7\nmin_palm_similarity: 0.7\ncommands:\n  jump: {hand: right, palm: down, fingers: [1,0,0,0]}\n",
+            "commands.jump",
+        ),
+        (
+            "extended_ratio: 0.7\nmin_palm_similarity: 0.7\ncommands:\n  forward: {hand: right, palm: down, fingers: [1,0,0]}\n",
+            "commands.forward.fingers",
+        ),
+        (
+            "extended_ratio: 0.7\nmin_palm_similarity: 0.7\ncommands:\n  forward: {hand: right, palm: down, fingers: [1,0,0,0]}\n  up: {hand: right, palm: down, fingers: [1,0,0,0]}\n",
+            "commands.up",
+        ),
         ("extended_ratio: high\nmin_palm_similarity: 0.7\ncommands: {}\n", "extended_ratio"),
     ],
 )

@@ -22,7 +22,14 @@ def run(mapper, command, frames):
 
 @pytest.mark.parametrize(
     "command, axis, sign",
-    [("forward", 0, 1), ("backward", 0, -1), ("left", 1, 1), ("right", 1, -1), ("up", 2, 1), ("down", 2, -1)],
+    [
+        ("forward", 0, 1),
+        ("backward", 0, -1),
+        ("left", 1, 1),
+        ("right", 1, -1),
+        ("up", 2, 1),
+        ("down", 2, -1),
+    ],
 )
 def test_each_command_reaches_half_a_metre_per_second_along_its_axis(command, axis, sign):
     m = CoarseMapper(load_coarse_config())
