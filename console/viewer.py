@@ -1,0 +1,616 @@
+"""The web viewer: the robot, the phantom and its plan, the tip trail, hands and controls.
+
+An observer: it reads the session after the player has stepped it and never steers it,
+except through the operator's own controls (play, speed, target, emergency stop).
+
+The scene is built once from the MuJoCo model (one mesh per geom, from its type and
+size) and then only poses, values and texts that changed are sent: every viser message
+goes to every browser.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+import traceback
+from collections import deque
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+import mujoco
+import numpy as np
+import numpy.typing as npt
+import viser
+
+from console.clock import WallClock
+from console.player import SPEED_MAX, SPEED_MIN, Player, SessionFactory
+
+if TYPE_CHECKING:
+    from console.session import Session
+
+UPDATE_HZ = 30.0
+
+# Tip trail: kept in chunks so that only the newest chunk is re-sent as it grows.
+TRAIL_POINTS = 2000
+TRAIL_CHUNK_POINTS = 100
+TRAIL_MIN_STEP_M = 2e-4
+
+# Pose changes below these are not sent.
+_POS_EPS_M = 1e-6
+_QUAT_EPS = 1e-6
+
+# The needle is 0.8 mm in radius; drawn at least this thick so that it can be seen.
+NEEDLE_MIN_DISPLAY_RADIUS_M = 0.002
+NEEDLE_COLOR = (255, 110, 20)
+ENTRY_COLOR = (30, 200, 60)
+TARGET_COLOR = (220, 30, 30)
+PATH_COLOR = (60, 140, 255)
+ACTIVE_COLOR = (255, 215, 0)
+TRAIL_COLOR = (255, 60, 200)
+HAND_COLORS = {"left": (80, 160, 255), "right": (255, 170, 60)}
+
+# Where the small hand view sits, beside the robot: the Leap device origin in the base
+# frame, turned so that the device's +y (up) is the world's +z.
+HANDS_ORIGIN_BASE_M = (0.25, -0.6, 0.0)
+HANDS_WXYZ = (np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0)  # Rx(+90 deg)
+
+CAMERA_POSITION_BASE_M = (1.25, -0.95, 0.85)
+CAMERA_LOOK_AT_BASE_M = (0.3, -0.1, 0.25)
+
+EVENTS_SHOWN = 10
+MESSAGES_SHOWN = 5
+
+Mesh = tuple[npt.NDArray[np.float32], npt.NDArray[np.uint32]]
+
+
+# -- meshes from MuJoCo geom sizes ---------------------------------------------------------
+
+
+def _lathe(profile_rz: list[tuple[float, float]], segments: int) -> Mesh:
+    """Revolve a (radius, z) profile, listed bottom to top, about z; outward faces."""
+    ang = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
+    c, s = np.cos(ang), np.sin(ang)
+    verts = np.array(
+        [[r * ci, r * si, z] for r, z in profile_rz for ci, si in zip(c, s, strict=True)]
+    )
+    faces = []
+    for i in range(len(profile_rz) - 1):
+        for j in range(segments):
+            a = i * segments + j
+            b = i * segments + (j + 1) % segments
+            cc = a + segments
+            d = b + segments
+            faces += [(a, b, d), (a, d, cc)]
+    return verts.astype(np.float32), np.array(faces, dtype=np.uint32)
+
+
+def _sphere_profile(
+    radius: float, z_offset_lo: float, z_offset_hi: float, rings: int
+) -> list[tuple[float, float]]:
+    """Bottom hemisphere shifted to z_offset_lo, top one to z_offset_hi (capsule if apart)."""
+    half = rings // 2
+    lo = [
+        (radius * np.cos(t), z_offset_lo + radius * np.sin(t))
+        for t in np.linspace(-np.pi / 2, 0.0, half + 1)
+    ]
+    hi = [
+        (radius * np.cos(t), z_offset_hi + radius * np.sin(t))
+        for t in np.linspace(0.0, np.pi / 2, half + 1)
+    ]
+    return lo + hi
+
+
+def _box(half_m: npt.NDArray[np.float64]) -> Mesh:
+    verts: list[npt.NDArray[np.float64]] = []
+    faces: list[tuple[int, int, int]] = []
+    eye = np.eye(3)
+    for k in range(3):
+        for sign in (-1.0, 1.0):
+            n = sign * eye[k]
+            u = eye[(k + 1) % 3]
+            v = np.cross(n, u)  # u x v = n: counter-clockwise seen from outside
+            base = len(verts)
+            for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
+                verts.append((n + a * u + b * v) * half_m)
+            faces += [(base, base + 1, base + 2), (base, base + 2, base + 3)]
+    return np.array(verts, dtype=np.float32), np.array(faces, dtype=np.uint32)
+
+
+def geom_mesh(geom_type: int, size: npt.ArrayLike, segments: int = 24) -> Mesh | None:
+    """A triangle mesh of a MuJoCo primitive geom, in the geom's own frame.
+
+    Args:
+        geom_type: a `mujoco.mjtGeom` value.
+        size: (3,) `model.geom_size` row: radius / half-length / half sizes [m] as MuJoCo
+            defines them for the type.
+        segments: divisions around the axis of round shapes.
+
+    Returns:
+        (vertices (V, 3) float32 [m], faces (F, 3) uint32), or None for a type that is
+        not drawn as a mesh (plane, mesh, height field, ...).
+    """
+    sz = np.asarray(size, dtype=np.float64)
+    t = mujoco.mjtGeom
+    if geom_type == t.mjGEOM_BOX:
+        return _box(sz)
+    if geom_type == t.mjGEOM_SPHERE:
+        return _lathe(_sphere_profile(sz[0], 0.0, 0.0, segments // 2), segments)
+    if geom_type == t.mjGEOM_ELLIPSOID:
+        v, f = _lathe(_sphere_profile(1.0, 0.0, 0.0, segments // 2), segments)
+        return (v * sz.astype(np.float32)).astype(np.float32), f
+    if geom_type == t.mjGEOM_CAPSULE:
+        r, h = sz[0], sz[1]
+        return _lathe(_sphere_profile(r, -h, h, segments // 2), segments)
+    if geom_type == t.mjGEOM_CYLINDER:
+        r, h = sz[0], sz[1]
+        # Rings repeated at the rims so the caps get their own (flat) normals.
+        profile = [(0.0, -h), (r, -h), (r, -h), (r, h), (r, h), (0.0, h)]
+        return _lathe(profile, segments)
+    return None
+
+
+def _rgb(rgba: npt.NDArray[np.float64]) -> tuple[int, int, int]:
+    r, g, b = (int(round(255 * float(c))) for c in rgba[:3])
+    return (r, g, b)
+
+
+def _mat_to_wxyz(xmat: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    q = np.empty(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(xmat, dtype=np.float64).ravel())
+    return q
+
+
+# -- texts -----------------------------------------------------------------------------------
+
+
+def format_progress(command: Any, count: int, required: int) -> str:
+    """ "forward 12/30", or "—" when nothing is building up."""
+    if command is None or count <= 0:
+        return "—"
+    return f"{getattr(command, 'value', command)} {count}/{required}"
+
+
+def _format_status(session: Session) -> str:
+    state = session.robot_state()
+    text = state.status.value
+    if state.message:
+        text += f": {state.message}"
+    return text
+
+
+def _format_events(session: Session) -> str:
+    events = session.stats.events[-EVENTS_SHOWN:]
+    if not events:
+        return "*no events yet*"
+    lines = [
+        f"`{e.t_s:8.2f} s` {e.kind.value} **{e.command.value}** ({e.reason.value})"
+        for e in reversed(events)
+    ]
+    return "  \n".join(lines)
+
+
+def _format_messages(session: Session) -> str:
+    msgs = session.stats.messages[-MESSAGES_SHOWN:]
+    if not msgs:
+        return "*no messages*"
+    return "  \n".join(f"`{m.t_s:8.2f} s` {m.level}: {m.text}" for m in reversed(msgs))
+
+
+# -- the viewer ------------------------------------------------------------------------------
+
+
+class Viewer:
+    """A viser page that replays a session.
+
+    Args:
+        session_factory: makes a fresh session (now and on every restart).
+        host: address to bind; the default serves this machine only (viser has no
+            authentication).
+        port: port to ask for; viser takes the next free one if it is busy, and 0 lets the
+            system choose. `url` tells the one bound.
+        speed: replay speed factor, 0.1 to 10.
+        paused: start paused.
+    """
+
+    def __init__(
+        self,
+        session_factory: SessionFactory,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        speed: float = 1.0,
+        paused: bool = False,
+    ) -> None:
+        self._factory = session_factory
+        self.host = host
+        self.requested_port = port
+        self._speed = speed
+        self._paused = paused
+        self.player: Player | None = None
+        self.server: viser.ViserServer | None = None
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._sent: dict[str, Any] = {}
+        self._geoms: list[tuple[int, Any]] = []
+        self._trail_done: deque[Any] = deque()
+        self._trail_live: Any = None
+        self._trail_points: list[npt.NDArray[np.float64]] = []
+        self._trail_serial = 0
+        self._generation = -1
+        self._last_frame: Any = None
+        self.update_error: str | None = None
+
+    # -- lifecycle --------------------------------------------------------------------------
+
+    def start(self) -> Viewer:
+        """Make the session, bind the server, build the page and start updating it."""
+        self._stop.clear()
+        self.player = Player(
+            self._factory, speed=self._speed, paused=self._paused, clock=WallClock()
+        )
+        self.server = viser.ViserServer(host=self.host, port=self.requested_port, verbose=False)
+        with self.player.lock:
+            self._build_scene(self.player.session)
+            self._build_gui(self.player.session)
+            self._update(self.player.session)
+        self._thread = threading.Thread(target=self._run, name="contactless-viewer", daemon=True)
+        self._thread.start()
+        return self
+
+    def _live(self) -> tuple[viser.ViserServer, Player]:
+        if self.server is None or self.player is None:
+            raise RuntimeError("the viewer is not started (call start() first)")
+        return self.server, self.player
+
+    @property
+    def port(self) -> int:
+        if self.server is None:
+            raise RuntimeError("the viewer is not started")
+        return self.server.get_port()
+
+    @property
+    def url(self) -> str:
+        """http://HOST:PORT with the port actually bound."""
+        return f"http://{self.host}:{self.port}"
+
+    def stop(self) -> None:
+        """Stop updating, close the server and release the session's input. Idempotent."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+            self._thread = None
+        if self.server is not None:
+            self.server.stop()
+            self.server = None
+        if self.player is not None:
+            self.player.close()
+
+    def __enter__(self) -> Viewer:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def _run(self) -> None:
+        period_s = 1.0 / UPDATE_HZ
+        _, player = self._live()
+        while not self._stop.is_set():
+            t0 = time.monotonic()
+            try:
+                player.tick()
+                with player.lock:
+                    self._update(player.session)
+            except Exception:  # keep the page alive; show what went wrong and stop playing
+                error = traceback.format_exc()
+                if error != self.update_error:  # once, not 30 times a second
+                    print(f"contactless: viewer: {error}", file=sys.stderr)
+                self.update_error = error
+                player.pause()
+                self._show_error(error.strip().splitlines()[-1])
+            self._stop.wait(max(0.0, period_s - (time.monotonic() - t0)))
+
+    # -- change-only sends ------------------------------------------------------------------------
+
+    def _send(self, key: str, value: Any, apply: Callable[[Any], None]) -> None:
+        if key in self._sent and self._sent[key] == value:
+            return
+        self._sent[key] = value
+        apply(value)
+
+    def _set_attr(self, key: str, handle: Any, attr: str, value: Any) -> None:
+        self._send(key, value, lambda v: setattr(handle, attr, v))
+
+    # -- scene ------------------------------------------------------------------------------------
+
+    def _build_scene(self, session: Session) -> None:
+        server, _ = self._live()
+        scene = server.scene
+        scene.set_up_direction("+z")
+        cam = server.initial_camera
+        cam.position = CAMERA_POSITION_BASE_M
+        cam.look_at = CAMERA_LOOK_AT_BASE_M
+        cam.up = (0.0, 0.0, 1.0)
+        scene.add_grid("/floor", width=2.0, height=2.0, cell_size=0.1, section_size=0.5)
+        model = session.robot.model
+        self._geoms = []
+        for i in range(model.ngeom):
+            gtype = int(model.geom_type[i])
+            size = model.geom_size[i].copy()
+            name = model.geom(i).name or f"geom{i}"
+            is_needle = name == "needle"
+            if is_needle:
+                size[0] = max(size[0], NEEDLE_MIN_DISPLAY_RADIUS_M)
+            mesh = geom_mesh(gtype, size)
+            if mesh is None:
+                continue  # the floor plane is the grid
+            rgba = model.geom_rgba[i]
+            color = NEEDLE_COLOR if is_needle else _rgb(rgba)
+            opacity = float(rgba[3]) if rgba[3] < 1.0 else None
+            handle = scene.add_mesh_simple(
+                f"/model/{name}",
+                mesh[0],
+                mesh[1],
+                color=color,
+                opacity=opacity,
+                flat_shading=gtype == mujoco.mjtGeom.mjGEOM_BOX,
+                side="double" if opacity is not None else "front",
+            )
+            self._geoms.append((i, handle))
+
+        plan = session.plan
+        for t in plan.targets:
+            scene.add_icosphere(
+                f"/plan/{t.name}/entry", radius=0.004, color=ENTRY_COLOR, position=t.entry_base_m
+            )
+            scene.add_icosphere(
+                f"/plan/{t.name}/target", radius=0.004, color=TARGET_COLOR, position=t.target_base_m
+            )
+            scene.add_label(
+                f"/plan/{t.name}/label",
+                t.name,
+                position=t.entry_base_m + np.array([0.0, 0.0, 0.012]),
+                font_screen_scale=0.6,
+                anchor="bottom-center",
+            )
+        paths = np.array(
+            [[t.entry_base_m, t.target_base_m] for t in plan.targets], dtype=np.float32
+        )
+        scene.add_line_segments(
+            "/plan/paths", paths, PATH_COLOR, thickness=2.0, thickness_units="screen"
+        )
+        self._active_line = scene.add_line_segments(
+            "/plan/active/path", paths[:1], ACTIVE_COLOR, thickness=6.0, thickness_units="screen"
+        )
+        self._active_marker = scene.add_icosphere(
+            "/plan/active/target", radius=0.007, color=ACTIVE_COLOR, opacity=0.6
+        )
+        self._tip = scene.add_icosphere("/tip", radius=0.003, color=TRAIL_COLOR)
+
+        scene.add_frame("/hands", show_axes=False, position=HANDS_ORIGIN_BASE_M, wxyz=HANDS_WXYZ)
+        scene.add_box("/hands/device", color=(40, 40, 40), dimensions=(0.08, 0.012, 0.03))
+        scene.add_label(
+            "/hands/label", "tracked hands", position=(0.0, 0.0, 0.0), font_screen_scale=0.7
+        )
+        self._hands: dict[str, Any] = {}
+        for side, color in HAND_COLORS.items():
+            self._hands[side] = scene.add_line_segments(
+                f"/hands/{side}",
+                np.zeros((20, 2, 3), dtype=np.float32),
+                color,
+                thickness=3.0,
+                thickness_units="screen",
+                visible=False,
+            )
+
+    def _update_geoms(self, session: Session) -> None:
+        data = session.robot.data
+        for i, handle in self._geoms:
+            pos = data.geom_xpos[i]
+            quat = _mat_to_wxyz(data.geom_xmat[i])
+            key = f"geom{i}"
+            last = self._sent.get(key)
+            if (
+                last is not None
+                and np.max(np.abs(last[0] - pos)) < _POS_EPS_M
+                and np.max(np.abs(last[1] - quat)) < _QUAT_EPS
+            ):
+                continue
+            self._sent[key] = (pos.copy(), quat)
+            handle.position = pos.copy()
+            handle.wxyz = quat
+
+    def _update_active_target(self, session: Session) -> None:
+        t = session.target
+
+        def apply(_: str) -> None:
+            self._active_line.points = np.array(
+                [[t.entry_base_m, t.target_base_m]], dtype=np.float32
+            )
+            self._active_marker.position = t.target_base_m
+
+        self._send("active_target", t.name, apply)
+
+    def _reset_trail(self) -> None:
+        for h in self._trail_done:
+            h.remove()
+        self._trail_done.clear()
+        if self._trail_live is not None:
+            self._trail_live.remove()
+            self._trail_live = None
+        self._trail_points = []
+
+    def _update_trail(self, tip_m: npt.NDArray[np.float64]) -> None:
+        """Grow the live chunk; a full chunk is left as sent and a new one begins."""
+        server, _ = self._live()
+        pts = self._trail_points
+        if pts and np.linalg.norm(pts[-1] - tip_m) < TRAIL_MIN_STEP_M:
+            return
+        pts.append(tip_m.copy())
+        if len(pts) < 2:
+            return
+        arr = np.asarray(pts, dtype=np.float32)
+        segs = np.stack([arr[:-1], arr[1:]], axis=1)  # (N-1, 2, 3)
+        if self._trail_live is None:
+            self._trail_serial += 1
+            self._trail_live = server.scene.add_line_segments(
+                f"/trail/{self._trail_serial}",
+                segs,
+                TRAIL_COLOR,
+                thickness=3.0,
+                thickness_units="screen",
+            )
+        else:
+            self._trail_live.points = segs
+        if len(pts) >= TRAIL_CHUNK_POINTS:
+            self._trail_done.append(self._trail_live)
+            self._trail_live = None
+            self._trail_points = [pts[-1]]
+            while len(self._trail_done) * (TRAIL_CHUNK_POINTS - 1) > TRAIL_POINTS:
+                self._trail_done.popleft().remove()
+
+    def _update_hands(self, session: Session) -> None:
+        frame = session.last_frame
+        if frame is self._last_frame:
+            return
+        self._last_frame = frame
+        hands = {h.type: h for h in getattr(frame, "hands", ())}
+        for side, handle in self._hands.items():
+            hand = hands.get(side)
+            if hand is None:
+                self._set_attr(f"hand_visible_{side}", handle, "visible", False)
+                continue
+            bones_m = np.asarray(hand.bones_mm, dtype=np.float32).reshape(20, 2, 3) * 1e-3
+            handle.points = bones_m
+            self._set_attr(f"hand_visible_{side}", handle, "visible", True)
+
+    # -- GUI --------------------------------------------------------------------------------------
+
+    def _build_gui(self, session: Session) -> None:
+        server, player = self._live()
+        gui = server.gui
+
+        self._estop = gui.add_button(
+            "EMERGENCY STOP", color="red", hint="Halt the robot now (latched)"
+        )
+        self._estop.on_click(lambda _: player.emergency_stop())
+        self._clear = gui.add_button("Clear e-stop", hint="Release the emergency-stop latch")
+        self._clear.on_click(lambda _: player.clear_emergency_stop())
+
+        with gui.add_folder("Replay"):
+            self._play = gui.add_button("Pause" if player.is_playing else "Play")
+            self._play.on_click(self._on_play)
+            self._restart = gui.add_button("Restart")
+            self._restart.on_click(lambda _: player.restart())
+            self._speed_slider = gui.add_slider(
+                "Speed", min=SPEED_MIN, max=SPEED_MAX, step=0.1, initial_value=player.speed
+            )
+            self._speed_slider.on_update(
+                lambda _: player.set_speed(max(SPEED_MIN, float(self._speed_slider.value)))
+            )
+            self._time = gui.add_text("Time", "0.00 s", disabled=True)
+
+        with gui.add_folder("Command"):
+            self._engaged = gui.add_text("Engaged command", "—", disabled=True)
+            self._building = gui.add_text("Building up", "—", disabled=True)
+            self._progress = gui.add_progress_bar(0.0)
+
+        with gui.add_folder("Navigation"):
+            names = list(session.plan.target_names)
+            self._target = gui.add_dropdown("Target", names, initial_value=session.target.name)
+            self._target.on_update(lambda _: player.set_target(str(self._target.value)))
+            self._tip_error = gui.add_text("Tip error", "", disabled=True)
+            self._axis_error = gui.add_text("Axis error", "", disabled=True)
+            self._status = gui.add_text("Robot status", "", disabled=True)
+
+        with gui.add_folder("Events"):
+            self._events = gui.add_markdown("")
+        with gui.add_folder("Messages", expand_by_default=False):
+            self._messages = gui.add_markdown("")
+
+    def _on_play(self, _: Any) -> None:
+        _, player = self._live()
+        player.toggle()
+
+    def _show_error(self, text: str) -> None:
+        self._set_attr("status", self._status, "value", f"viewer error: {text}")
+
+    def _update_gui(self, session: Session) -> None:
+        _, player = self._live()
+        self._set_attr("play_label", self._play, "label", "Pause" if player.is_playing else "Play")
+        ended = " (end)" if session.ended else ""
+        self._set_attr("time", self._time, "value", f"{session.t_s:.2f} s{ended}")
+
+        engaged = session.engaged
+        self._set_attr(
+            "engaged", self._engaged, "value", engaged.value if engaged is not None else "—"
+        )
+        p = session.progress
+        self._set_attr(
+            "building", self._building, "value", format_progress(p.command, p.count, p.required)
+        )
+        self._set_attr("progress", self._progress, "value", round(100.0 * p.fraction, 1))
+
+        tip_mm, axis_deg = session.errors()
+        self._set_attr("tip_error", self._tip_error, "value", f"{tip_mm:.1f} mm")
+        self._set_attr("axis_error", self._axis_error, "value", f"{axis_deg:.1f}°")
+        self._set_attr("status", self._status, "value", _format_status(session))
+        self._set_attr("target", self._target, "value", session.target.name)
+        self._set_attr("estop_disabled", self._clear, "disabled", not session.estopped)
+
+        n_events, n_msgs = len(session.stats.events), len(session.stats.messages)
+        self._send(
+            "events",
+            (self._generation, n_events),
+            lambda _: setattr(self._events, "content", _format_events(session)),
+        )
+        self._send(
+            "messages",
+            (self._generation, n_msgs),
+            lambda _: setattr(self._messages, "content", _format_messages(session)),
+        )
+
+    # -- one update -------------------------------------------------------------------------------
+
+    def _update(self, session: Session) -> None:
+        """Send what changed since the last update (called with the player's lock held)."""
+        server, player = self._live()
+        with server.atomic():
+            if player.generation != self._generation:
+                self._generation = player.generation
+                self._reset_trail()
+                self._last_frame = None
+            self._update_geoms(session)
+            self._update_active_target(session)
+            tip = np.asarray(session.robot_state().tip_pos_base_m, dtype=np.float64)
+            self._update_trail(tip)
+            self._send(
+                "tip", tuple(np.round(tip, 6)), lambda _: setattr(self._tip, "position", tip)
+            )
+            self._update_hands(session)
+            self._update_gui(session)
+
+
+def serve(
+    session_factory: SessionFactory,
+    host: str = "127.0.0.1",
+    port: int = 8080,
+    speed: float = 1.0,
+    paused: bool = False,
+) -> int:
+    """Serve the viewer until Ctrl-C.
+
+    Prints ``contactless: viewer at http://HOST:PORT`` with the port actually bound.
+
+    Returns:
+        0, the process exit status.
+    """
+    viewer = Viewer(session_factory, host=host, port=port, speed=speed, paused=paused).start()
+    try:
+        print(f"contactless: viewer at {viewer.url}", flush=True)
+        while True:
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        viewer.stop()
+    return 0

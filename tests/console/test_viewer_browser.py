@@ -1,0 +1,212 @@
+"""The web viewer in a real browser: load the page, click a control, see the server react.
+
+Headless Chromium (the system's, driven by Playwright) loads the viser page of a paused
+replay; the tests click GUI controls by their labels and poll the *server's* session
+for the effect, with a bounded timeout. Runs as root in CI, hence --no-sandbox.
+"""
+
+from __future__ import annotations
+
+import shutil
+import socket
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+import pytest
+
+from console.viewer import Viewer, geom_mesh
+
+CHROMIUM_ARGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
+PAGE_TIMEOUT_MS = 60_000
+EFFECT_TIMEOUT_S = 30.0
+
+
+def wait_until(predicate: Callable[[], bool], timeout_s: float, what: str) -> None:
+    """Poll `predicate` until it holds; fail naming `what` after `timeout_s`."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            pytest.fail(f"timed out after {timeout_s:.0f} s waiting for {what}")
+        time.sleep(0.05)
+
+
+@pytest.fixture
+def session_factory(request: pytest.FixtureRequest) -> Callable[[], Any]:
+    """The real pipeline on a recorded session: the shipped one, else a synthetic one."""
+    import inputs
+    import recordings
+    from console.session import Session, SessionConfig
+
+    path: Path = recordings.DEFAULT_SESSION
+    if not path.exists():
+        path = request.getfixturevalue("all_commands_session")  # tests/conftest.py, in tmp_path
+
+    def make() -> Session:
+        return Session(SessionConfig(), driver=inputs.for_file(path), name=path.stem)
+
+    return make
+
+
+@pytest.fixture
+def viewer(session_factory: Callable[[], Any]) -> Iterator[Viewer]:
+    v = Viewer(session_factory, host="127.0.0.1", port=0, paused=True).start()
+    try:
+        yield v
+    finally:
+        v.stop()
+
+
+@pytest.fixture
+def page(viewer: Viewer) -> Iterator[Any]:
+    """A headless Chromium page with the viewer loaded and its 3D canvas visible."""
+    chromium = shutil.which("chromium")
+    if chromium is None:
+        pytest.skip("no `chromium` on PATH (Debian package `chromium`); browser test not run")
+    sync_api = pytest.importorskip(
+        "playwright.sync_api", reason="playwright is not installed (pip install playwright)"
+    )
+    with sync_api.sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=chromium, args=CHROMIUM_ARGS)
+        try:
+            pg = browser.new_page()
+            pg.set_default_timeout(PAGE_TIMEOUT_MS)
+            pg.goto(viewer.url)
+            pg.locator("canvas").first.wait_for(state="visible")
+            yield pg
+        finally:
+            browser.close()
+
+
+def test_play_button_starts_the_replay_on_the_server(viewer: Viewer, page: Any) -> None:
+    player = viewer.player
+    assert player is not None and not player.is_playing
+    assert player.session.t_s == 0.0
+    page.get_by_role("button", name="Play", exact=True).click()
+    wait_until(
+        lambda: player.session.t_s > 0.2, EFFECT_TIMEOUT_S, "session time to advance after Play"
+    )
+    assert player.is_playing
+    # The button now offers the opposite action, and pausing stops the replay.
+    page.get_by_role("button", name="Pause", exact=True).click()
+    wait_until(lambda: not player.is_playing, EFFECT_TIMEOUT_S, "the replay to pause")
+
+
+def test_emergency_stop_button_halts_the_robot_and_clear_releases_it(
+    viewer: Viewer, page: Any
+) -> None:
+    from sim.command import RobotStatus
+
+    player = viewer.player
+    assert player is not None
+    page.get_by_role("button", name="EMERGENCY STOP").click()
+    # Paused: nothing ticks, so the effect is the click's own, not the next frame's.
+    wait_until(lambda: player.session.estopped, EFFECT_TIMEOUT_S, "the session to be e-stopped")
+    assert player.session.robot_state().status is RobotStatus.ESTOP
+    assert not player.is_playing
+    page.get_by_role("button", name="Clear e-stop").click()
+    wait_until(lambda: not player.session.estopped, EFFECT_TIMEOUT_S, "the e-stop to clear")
+    assert player.session.robot_state().status is RobotStatus.OK
+
+
+def test_target_dropdown_sets_the_sessions_target(viewer: Viewer, page: Any) -> None:
+    player = viewer.player
+    assert player is not None
+    names = player.session.plan.target_names
+    if len(names) < 2:
+        pytest.skip("the plan has a single target")
+    other = names[1]
+    # Mantine renders the dropdown as a labelled textbox; pick the option by its text.
+    page.get_by_label("Target").first.click()
+    page.get_by_role("option", name=other, exact=True).click()
+    wait_until(lambda: player.session.target.name == other, EFFECT_TIMEOUT_S, f"target {other}")
+
+
+# -- without a browser -----------------------------------------------------------------------
+
+
+def test_viewer_binds_localhost_by_default(session_factory: Callable[[], Any]) -> None:
+    v = Viewer(session_factory, port=0, paused=True)
+    assert v.host == "127.0.0.1"
+    v.start()
+    try:
+        assert v.server is not None and v.server.get_host() == "127.0.0.1"
+        port = v.port
+        assert port != 0
+        assert v.url == f"http://127.0.0.1:{port}"
+        with socket.create_connection(("127.0.0.1", port), timeout=5):
+            pass
+        # Not on the machine's other addresses (where it has one that is not loopback).
+        other = _non_loopback_address()
+        if other is not None:
+            with pytest.raises(OSError), socket.create_connection((other, port), timeout=2):
+                pass
+    finally:
+        v.stop()
+
+
+def _non_loopback_address() -> str | None:
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.connect(("192.0.2.1", 9))  # TEST-NET-1: no packet is sent for a UDP connect
+            addr = s.getsockname()[0]
+    except OSError:
+        return None
+    return None if addr.startswith("127.") else addr
+
+
+def test_viewer_updates_the_scene_as_the_session_plays(session_factory: Callable[[], Any]) -> None:
+    v = Viewer(session_factory, port=0, paused=True).start()
+    try:
+        player = v.player
+        assert player is not None
+        player.play()
+        wait_until(lambda: player.session.t_s > 0.3, EFFECT_TIMEOUT_S, "the replay to advance")
+        assert v.update_error is None
+        player.restart()
+        wait_until(
+            lambda: player.generation == 1 and player.session.t_s > 0.0,
+            EFFECT_TIMEOUT_S,
+            "the restarted replay to advance",
+        )
+        assert v.update_error is None
+    finally:
+        v.stop()
+
+
+@pytest.mark.parametrize(
+    ("geom_type", "size", "half_extent"),
+    [
+        (mujoco.mjtGeom.mjGEOM_BOX, (0.1, 0.2, 0.3), (0.1, 0.2, 0.3)),
+        (mujoco.mjtGeom.mjGEOM_SPHERE, (0.05, 0, 0), (0.05, 0.05, 0.05)),
+        (mujoco.mjtGeom.mjGEOM_ELLIPSOID, (0.09, 0.11, 0.07), (0.09, 0.11, 0.07)),
+        (mujoco.mjtGeom.mjGEOM_CAPSULE, (0.06, 0.158, 0), (0.06, 0.06, 0.218)),
+        (mujoco.mjtGeom.mjGEOM_CYLINDER, (0.07, 0.1, 0), (0.07, 0.07, 0.1)),
+    ],
+)
+def test_geom_meshes_fill_their_mujoco_size(
+    geom_type: int, size: tuple, half_extent: tuple
+) -> None:
+    mesh = geom_mesh(geom_type, size)
+    assert mesh is not None
+    verts, faces = mesh
+    np.testing.assert_allclose(verts.max(axis=0), half_extent, atol=1e-6)
+    np.testing.assert_allclose(verts.min(axis=0), -np.asarray(half_extent), atol=1e-6)
+    assert faces.max() < len(verts)
+    # Closed and outward: the signed volume is positive.
+    a, b, c = (verts[faces[:, k]].astype(np.float64) for k in range(3))
+    assert np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6 > 0
+
+
+def test_plane_is_not_a_mesh() -> None:
+    assert geom_mesh(mujoco.mjtGeom.mjGEOM_PLANE, (2, 2, 0.05)) is None
