@@ -26,16 +26,30 @@ from console.operator import (
     pose_for_rule,
 )
 from console.session import Loaded, Session, SessionConfig
+from inputs.errors import InputError
 from inputs.hands.driver import HandSessionWriter, frame_from_json, frame_to_json
-from inputs.hands.model import HandPose
+from inputs.hands.model import HandPose, HandShape
 from inputs.hands.synth import HandStream, SynthConfig, synthesize, write_session
 
 GENERATOR = "contactless synth hands"
 
 
+# SynthConfig / HandShape field -> the option that sets it, for error messages.
+_OPTION_OF = {
+    "rate_hz": "--rate-hz",
+    "size": "--hand-size",
+    "hand_size": "--hand-size",
+    "noise_mm": "--noise-mm",
+    "tremor_amplitude_mm": "--tremor-mm",
+    "lost_frame_probability": "--lost-frames",
+    "lost_hand_probability": "--lost-hands",
+    "transition_frames": "--transition-frames",
+}
+
+
 def _synth_config(args: argparse.Namespace) -> SynthConfig:
     try:
-        return SynthConfig(
+        config = SynthConfig(
             rate_hz=args.rate_hz,
             hand_size=args.hand_size,
             noise_mm=args.noise_mm,
@@ -45,8 +59,11 @@ def _synth_config(args: argparse.Namespace) -> SynthConfig:
             transition_frames=args.transition_frames,
             seed=args.seed,
         )
-    except (ValueError, TypeError) as e:
-        raise ConsoleError(str(e)) from None
+        HandShape(config.hand_size)
+    except InputError as e:
+        option = _OPTION_OF.get(e.field or "", e.field or "an option")
+        raise ConsoleError(f"{option}: {e.reason}") from None
+    return config
 
 
 def scripted_all_commands(args: argparse.Namespace) -> dict[str, Any]:
