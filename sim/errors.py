@@ -10,7 +10,7 @@ class SimError(Exception):
 
 
 class ConfigError(SimError):
-    """A YAML file (plan, robot config) that does not hold what it must.
+    """A YAML file (plan, robot config, gesture table, mapping) that does not hold what it must.
 
     The message names the file, the line and the key, and the valid choices where
     there is a closed set.

@@ -34,7 +34,9 @@ import numpy.typing as npt
 from sim.errors import SimError
 
 try:
-    from scipy.linalg.lapack import dsyevd as _scipy_dsyevd
+    from scipy.linalg import lapack as _lapack
+
+    _scipy_dsyevd = _lapack.dsyevd  # pyright: ignore[reportAttributeAccessIssue]
 
     def _dsyevd(a: npt.NDArray[np.float64]) -> tuple[Any, Any, int]:
         return _scipy_dsyevd(a)
@@ -237,7 +239,9 @@ def compare_ik_backends(n: int = 2000, seed: int = 0) -> dict[str, float]:
     # bare physics step on the same model, for scale
     sim_data = mujoco.MjData(model)
     sim_data.qpos[:] = HOME_Q_RAD
-    sim_data.act[:] = HOME_Q_RAD
+    sim_data.act[
+        [model.actuator_actadr[model.actuator(f"joint{i + 1}_pos").id] for i in range(7)]
+    ] = HOME_Q_RAD
     out["bare_mj_step_us"] = _time_per_call_us(lambda: mujoco.mj_step(model, sim_data), n)
 
     # --- ours

@@ -45,7 +45,7 @@ from sim.panda import (
     SHOULDER_POS_BASE_M,
 )
 from sim.plan import NavigationPlan
-from sim.scene import FLANGE_TO_TIP_M, TIP_SITE, build_scene_xml
+from sim.scene import FLANGE_TO_TIP_M, JOINT_NAMES, TIP_SITE, build_scene_xml
 from sim.yamlio import YamlDoc
 
 # Control (IK) rate, chosen by measurement (`python -m sim.bench`; 2-core VM, bare
@@ -60,8 +60,11 @@ from sim.yamlio import YamlDoc
 #      125         14.5           3.5        0.314              0.039
 #      100         12.1           2.3-2.9    0.343              0.040
 #       50          8.7           2.1        0.461              0.051
-# 100 Hz is the fastest rate within the 3x budget; the accuracy gained above it is
-# a tenth of a millimetre. Frames arrive at ~60 Hz, so each frame sees 1-2 ticks.
+# The whole replay (reading and decoding 60 frames/s included) must stay within 3x a bare
+# mj_step loop: on the default session 100 Hz measured 3.3x, 50 Hz 2.9x, for 0.12 mm more
+# path deviation. So 50 Hz: a 60 Hz frame sees 0-1 ticks, and a new command takes effect
+# within 20 ms. (The table predates the command ramps of `_apply`; `python -m sim.bench`
+# measures it again.)
 DEFAULT_CONTROL_RATE_HZ = 50.0
 
 # A robot holding still within these of its reference, with no twist asked, holds on its
@@ -70,6 +73,11 @@ DEFAULT_CONTROL_RATE_HZ = 50.0
 IDLE_POS_ERR_M = 5e-5
 IDLE_ROT_ERR_DEG = 1e-2
 IDLE_JOINT_SPEED_RAD_S = 2e-3
+
+# Pieces in which the position servo's command ramps over one control tick (see
+# `NeedleHolder._apply`); with the velocity servo's filter this keeps joint accelerations
+# within ddq_max at 50 Hz control (measured: a 5x excess with plain steps).
+SUBSTEPS = 10
 
 
 @dataclass(frozen=True)
@@ -100,7 +108,7 @@ class RobotConfig:
     physics_dt_s: float = 0.001
     control_rate_hz: float = DEFAULT_CONTROL_RATE_HZ
     joint_speed_fraction: float = 0.9
-    joint_accel_fraction: float = 0.9
+    joint_accel_fraction: float = 0.6
     joint_limit_margin_rad: float = 0.05
     cart_lin_vel_max_m_s: float = CART_LIN_VEL_MAX_M_S
     cart_ang_vel_max_rad_s: float = CART_ANG_VEL_MAX_RAD_S
@@ -108,7 +116,7 @@ class RobotConfig:
     # (ddq_max 7.5 rad/s^2) caps the tip at about 2.2 m/s^2 near home; a reachable
     # default keeps the velocity ramps symmetric (a commanded move lands where the
     # integrated twist says) instead of being time-scaled by the joint limits.
-    cart_lin_acc_max_m_s2: float = 2.0
+    cart_lin_acc_max_m_s2: float = 1.5
     cart_ang_acc_max_rad_s2: float = 8.0
     pos_gain_1_s: float = 30.0
     rot_gain_1_s: float = 30.0
@@ -210,7 +218,16 @@ class NeedleHolder:
         c = self.config
         self._k = c.steps_per_tick
         self._tick_dt_s = self._k * c.physics_dt_s
+        # The position servo's command is ramped over each tick in SUBSTEPS pieces.
+        n_sub = min(SUBSTEPS, self._k)
+        self._sub_len = -(-self._k // n_sub)  # physics steps per piece (ceil)
+        pieces = -(-self._k // self._sub_len)
+        self._sub_frac = np.arange(1, pieces + 1) / pieces
         self._site = self.model.site(TIP_SITE).id
+        # Activations of the position servos (their integrated targets), joint order.
+        self._pos_act = np.array(
+            [self.model.actuator_actadr[self.model.actuator(f"{j}_pos").id] for j in JOINT_NAMES]
+        )
         self._ik = DlsIk(
             self.model,
             TIP_SITE,
@@ -220,7 +237,10 @@ class NeedleHolder:
         self._inv_dq_max = 1.0 / DQ_MAX_RAD_S
         self._inv_dq_lim = 1.0 / (c.joint_speed_fraction * DQ_MAX_RAD_S)
         self._inv_ddq_tick = 1.0 / (c.joint_accel_fraction * DDQ_MAX_RAD_S2 * self._tick_dt_s)
-        self._two_ddq_brake = 2.0 * c.joint_accel_fraction * DDQ_MAX_RAD_S2
+        # Position-limit braking plans with less than the tick acceleration budget, since
+        # it is applied after the per-tick acceleration limit (measured: 1.02 ddq_max with
+        # the full budget when joint 4 brakes at full stretch).
+        self._two_ddq_brake = 2.0 * 0.5 * c.joint_accel_fraction * DDQ_MAX_RAD_S2
         self._inv_tick_dt = 1.0 / self._tick_dt_s
         self._lin_dv_tick = c.cart_lin_acc_max_m_s2 * self._tick_dt_s
         self._ang_dv_tick = c.cart_ang_acc_max_rad_s2 * self._tick_dt_s
@@ -248,13 +268,16 @@ class NeedleHolder:
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         d.qpos[:] = q
-        d.act[:] = q
+        d.act[:] = 0.0
+        d.act[self._pos_act] = q
         d.ctrl[:] = 0.0
         mujoco.mj_forward(m, d)
         self._steps = 0
         self._set_twist(HOLD)
         self._v_applied = np.zeros(6)
         self._dq_cmd = np.zeros(N_JOINTS)
+        self._u_from = np.zeros(N_JOINTS)
+        self._ctrl_rows = np.zeros((len(self._sub_frac), 2 * N_JOINTS))
         self._status = RobotStatus.OK
         self._message = ""
         self._stopped_twist: TipTwist | None = None
@@ -271,6 +294,11 @@ class NeedleHolder:
     def t_s(self) -> float:
         """Simulated time [s]."""
         return self._steps * self.config.physics_dt_s
+
+    @property
+    def at_rest(self) -> bool:
+        """Settled and holding on its servos, with nothing asked of it."""
+        return self._idle
 
     @property
     def status(self) -> RobotStatus:
@@ -329,10 +357,60 @@ class NeedleHolder:
             self._resync_pending = True
 
     def _halt(self) -> None:
+        """Start a stop now: the joint velocities stop changing at once, and from the next
+        control tick (at most one tick, 20 ms at 50 Hz, away) they brake at the joint
+        deceleration limits (see `_brake_tick`)."""
         self._idle = False
-        self.data.ctrl[:] = 0.0
-        self._dq_cmd[:] = 0.0
         self._v_applied[:] = 0.0
+        u_now = self.data.ctrl[0::2].copy()
+        self._u_from = u_now
+        self._dq_cmd = u_now
+        self._ctrl_rows[:] = np.repeat(u_now, 2)
+        self.data.ctrl[:] = self._ctrl_rows[0]
+
+    def _brake_tick(self) -> None:
+        """Bring the joints to rest at the joint deceleration limits, along the current
+        joint-space direction (every joint scaled alike), then hold.
+
+        A stop is never delayed, and never exceeds the limits either: it starts at once
+        and decelerates at `joint_accel_fraction` of ddq_max.
+        """
+        dq = self._dq_cmd
+        over = float((np.abs(dq) * self._inv_ddq_tick).max())
+        if over <= 0.05:
+            self._apply(np.zeros(N_JOINTS))
+            if not np.abs(self.data.qvel).max() >= IDLE_JOINT_SPEED_RAD_S:
+                self._idle = True  # at rest: hold on the servos (see step_to)
+            return
+        # Full deceleration while far from rest, then halving per tick: the deceleration
+        # fades out instead of ending in a step, which would make the servos rebound.
+        self._apply(
+            self._within_position_limits(dq * (1.0 - 1.0 / over) if over > 2.0 else dq * 0.5)
+        )
+
+    def _within_position_limits(self, dq: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """Brake joints near a position limit so the servo target stays inside the margins."""
+        target = self.data.act[self._pos_act]
+        room_hi = np.maximum(self._q_hi - target, 0.0)
+        room_lo = np.maximum(target - self._q_lo, 0.0)
+        dq_hi = np.minimum(np.sqrt(self._two_ddq_brake * room_hi), room_hi * self._inv_tick_dt)
+        dq_lo = -np.minimum(np.sqrt(self._two_ddq_brake * room_lo), room_lo * self._inv_tick_dt)
+        return np.clip(dq, dq_lo, dq_hi)
+
+    def _apply(self, dq: npt.NDArray[np.float64]) -> None:
+        """Command joint velocities `dq` for the coming tick.
+
+        Both servos (position and velocity, see `sim.scene`) get a command that ramps from
+        the previous tick's value to `dq` over the tick in `SUBSTEPS` pieces (see
+        `step_to`): a step in the commanded velocity would ask the joints for several times
+        ddq_max during one physics step (measured: 5x at 50 Hz).
+        """
+        self._u_from = self._dq_cmd  # where the previous tick's ramp ended
+        self._dq_cmd = dq
+        ramp = self._u_from + (dq - self._u_from) * self._sub_frac[:, None]  # (pieces, 7)
+        # actuators interleave per joint: joint1_pos, joint1_vel, joint2_pos, ...
+        self._ctrl_rows = np.repeat(ramp, 2, axis=1)
+        self.data.ctrl[:] = self._ctrl_rows[0]
 
     # -- stepping -----------------------------------------------------------------
 
@@ -366,10 +444,16 @@ class NeedleHolder:
                 self._control_tick()
                 mujoco.mj_step2(m, d)
                 self._steps += 1
-            else:
-                n = min(k - phase, target - self._steps)
-                mujoco.mj_step(m, d, nstep=n)
-                self._steps += n
+                continue
+            piece = self._sub_len
+            end = min((phase // piece + 1) * piece, k)
+            n = min(end - phase, target - self._steps)
+            mujoco.mj_step(m, d, nstep=n)
+            self._steps += n
+            phase += n
+            if phase == end and phase < k:
+                # next piece of the position servo's ramp toward this tick's command
+                d.ctrl[:] = self._ctrl_rows[phase // piece]
 
     def _tip_pose(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         d = self.data
@@ -380,6 +464,7 @@ class NeedleHolder:
         self._message = message
         self._stopped_twist = self._twist
         self._halt()
+        self._brake_tick()  # called at a control tick: braking starts now
         self._p_ref, self._R_ref = self._tip_pose()
 
     def _control_tick(self) -> None:
@@ -391,7 +476,7 @@ class NeedleHolder:
         self._sample(J)
 
         if self._status is not RobotStatus.OK:
-            self._halt()
+            self._brake_tick()
             return
         p = d.site_xpos[self._site]
         R = d.site_xmat[self._site].reshape(3, 3)
@@ -441,8 +526,7 @@ class NeedleHolder:
             # Settled on the reference with nothing asked: hold (see step_to).
             self._idle = True
             self._v_applied = va
-            self._dq_cmd[:] = 0.0
-            d.ctrl[:] = 0.0
+            self._apply(np.zeros(N_JOINTS))
             return
 
         twist = np.empty(6)
@@ -451,9 +535,22 @@ class NeedleHolder:
         dq = self._ik.solve(d, twist, J)
         sigma = self._ik.sigma_min
         moving = bool(va.any())
-        if moving and sigma < c.unreachable_sigma_min and sigma < self._sigma_prev:
-            self._stop_not_reachable(f"not reachable: near singularity (sigma_min={sigma:.4f})")
-            return
+        # Near a singularity, motion that goes deeper stops, early enough that the stop
+        # itself (braking at the joint limits, see `_brake_tick`) ends above the minimum:
+        # the smallest singular value expected at rest is extrapolated over half the
+        # braking time. Motion that leaves the singularity (sigma growing, e.g. backing
+        # out after a stop) is allowed; the first tick after a (re)start only measures.
+        if moving and self._sigma_prev != float("inf") and sigma < self._sigma_prev:
+            sigma_rate = (sigma - self._sigma_prev) * self._inv_tick_dt
+            t_brake_s = float((np.abs(self._dq_cmd) * self._inv_ddq_tick).max()) * dt
+            sigma_at_rest = sigma + sigma_rate * 0.5 * t_brake_s
+            if sigma_at_rest < c.unreachable_sigma_min:
+                self._sigma_prev = sigma
+                self._stop_not_reachable(
+                    f"not reachable: near singularity (sigma_min={sigma:.4f}, "
+                    f"{sigma_at_rest:.4f} once stopped)"
+                )
+                return
         self._sigma_prev = sigma
 
         # Joint speed, then joint acceleration: uniform scaling keeps the tip direction.
@@ -469,18 +566,7 @@ class NeedleHolder:
             dq = self._dq_cmd + delta / over
             va = va_prev + (va - va_prev) / over
         self._v_applied = va
-        # position limits: brake so the servo target stays inside the margins
-        target = d.act
-        room_hi = np.maximum(self._q_hi - target, 0.0)
-        room_lo = np.maximum(target - self._q_lo, 0.0)
-        dq_hi = np.minimum(np.sqrt(self._two_ddq_brake * room_hi), room_hi * self._inv_tick_dt)
-        dq_lo = -np.minimum(np.sqrt(self._two_ddq_brake * room_lo), room_lo * self._inv_tick_dt)
-        np.clip(dq, dq_lo, dq_hi, out=dq)
-
-        self._dq_cmd = dq
-        ctrl = d.ctrl
-        ctrl[0::2] = dq
-        ctrl[1::2] = dq
+        self._apply(self._within_position_limits(dq))
         # advance the reference over this tick
         self._p_ref = self._p_ref + va[:3] * dt
         if va[3:].any():

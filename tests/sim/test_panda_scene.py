@@ -66,8 +66,9 @@ def test_exported_mjcf_loads_standalone(tmp_path) -> None:
 def test_intvelocity_target_is_clamped_to_the_joint_range(model_data) -> None:
     m, _ = model_data
     d = mujoco.MjData(m)
+    pos_act = [m.actuator_actadr[m.actuator(f"joint{i + 1}_pos").id] for i in range(7)]
     d.qpos[:] = HOME_Q_RAD
-    d.act[:] = HOME_Q_RAD
+    d.act[pos_act] = HOME_Q_RAD
     d.ctrl[2:4] = 2.0  # joint2 at +2 rad/s for 1.5 s would pass its 1.7628 rad limit
     mujoco.mj_step(m, d, nstep=1500)
-    assert d.act[1] <= Q_MAX_RAD[1] + 1e-9
+    assert d.act[pos_act[1]] <= Q_MAX_RAD[1] + 1e-9

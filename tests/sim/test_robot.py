@@ -30,13 +30,14 @@ def test_axis_moves_reach_the_commanded_displacement(robot, axis, sign) -> None:
     robot.reset()
     s0 = robot.state()
     v = [0.0, 0.0, 0.0]
-    v[axis] = 0.5 * sign
+    v[axis] = 0.3 * sign
     robot.command(TipTwist(tuple(v)))
-    robot.step_to(0.3)
+    robot.step_to(0.5)
     robot.command(HOLD)
-    robot.step_to(0.8)
+    robot.step_to(1.2)
     s = robot.state()
     assert s.status is RobotStatus.OK, s.message
+    # The ramps up and down are alike, so the distance is speed x commanded time.
     expected = np.zeros(3)
     expected[axis] = 0.15 * sign
     moved = s.tip_pos_base_m - s0.tip_pos_base_m
@@ -161,7 +162,8 @@ def test_emergency_stop_halts_at_once_and_latches(robot) -> None:
     assert np.linalg.norm(robot.state().tip_vel_base_m_s) > 0.2
     robot.emergency_stop()
     t0 = robot.t_s
-    speeds = tip_speeds(robot, t0 + 0.2, 0.005)
+    # It brakes at once, within the joint deceleration limits: 0.3 m/s to rest in 0.3 s.
+    speeds = tip_speeds(robot, t0 + 0.3, 0.005)
     assert speeds[-1] < 1e-3
     robot.command(TipTwist((0.0, -0.3, 0.0)))  # ignored while latched
     p = robot.state().tip_pos_base_m
@@ -219,3 +221,50 @@ def test_compare_ik_backends_converges() -> None:
     out = compare_ik_backends(n=20)
     assert out["ours_iters"] >= 0 and out["mink_iters"] >= 0
     assert out["ours_final_pos_err_mm"] < 0.1 and out["mink_final_pos_err_mm"] < 0.1
+
+
+def _step_and_watch(r: NeedleHolder, t_end_s: float, worst: dict[str, float]) -> None:
+    """Advance 1 ms at a time, measuring the real joint speed, acceleration and position."""
+    from sim.panda import DDQ_MAX_RAD_S2, DQ_MAX_RAD_S, Q_MAX_RAD, Q_MIN_RAD
+
+    while r.t_s < t_end_s - 1e-9:
+        dq0 = r.data.qvel.copy()
+        r.step_to(r.t_s + 0.001)
+        dq = r.data.qvel
+        worst["speed"] = max(worst["speed"], float((np.abs(dq) / DQ_MAX_RAD_S).max()))
+        accel = np.abs(dq - dq0) / 0.001
+        worst["accel"] = max(worst["accel"], float((accel / DDQ_MAX_RAD_S2).max()))
+        q = r.data.qpos
+        worst["outside"] += int(bool((q < Q_MIN_RAD).any() or (q > Q_MAX_RAD).any()))
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(twists, min_size=1, max_size=4))
+def test_default_controller_keeps_joint_speed_and_acceleration_limits(seq) -> None:
+    """The shipped configuration (50 Hz control), measured at every 1 kHz physics step,
+    through twists up to the Cartesian limit, stops at the workspace edge, and a final stop."""
+    r = NeedleHolder()
+    worst = {"speed": 0.0, "accel": 0.0, "outside": 0}
+    for lin, ang, frame, frac, hold_s in seq:
+        lin, ang = np.array(lin), np.array(ang)
+        nl, na = float(np.linalg.norm(lin)), float(np.linalg.norm(ang))
+        lin = lin / nl * min(frac, 1.0) * 0.5 if nl > 1e-9 else lin * 0
+        ang = ang / na * min(frac, 1.0) * 1.0 if na > 1e-9 else ang * 0
+        r.command(TipTwist(tuple(lin), tuple(ang), frame))
+        _step_and_watch(r, r.t_s + hold_s, worst)
+    r.command(HOLD)
+    _step_and_watch(r, r.t_s + 0.4, worst)
+    assert worst["speed"] <= 1.0
+    assert worst["accel"] <= 1.0, worst
+    assert worst["outside"] == 0
+
+
+def test_emergency_stop_keeps_the_acceleration_limits() -> None:
+    r = NeedleHolder()
+    worst = {"speed": 0.0, "accel": 0.0, "outside": 0}
+    r.command(TipTwist((0.0, 0.5, 0.0)))
+    _step_and_watch(r, 0.5, worst)
+    r.emergency_stop()
+    _step_and_watch(r, 1.0, worst)
+    assert worst["accel"] <= 1.0, worst
+    assert float(np.linalg.norm(r.state().tip_vel_base_m_s)) < 1e-3
