@@ -6,7 +6,6 @@ index); a recorded session file picks its driver by the `format` of its header l
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,13 +13,14 @@ from typing import Any
 
 from inputs.driver import Driver
 from inputs.errors import InputError, UnknownInputKind
+from inputs.header import decode_header, read_header_line
 
 
 @dataclass(frozen=True)
 class DriverEntry:
     kind: str
     config_cls: type
-    driver_cls: type[Driver]
+    driver_cls: Callable[[Any], Driver]
     from_arg: Callable[[str | None], Any]
     file_format: str | None = None
     help: str = ""
@@ -66,29 +66,13 @@ def create(spec: str, **overrides: Any) -> Driver:
 
 
 def read_header(path: Path) -> dict[str, Any]:
-    """Line 1 of a JSON Lines session, or an InputError saying why it is not one."""
-    try:
-        with open(path, encoding="utf-8") as f:
-            first = f.readline()
-    except FileNotFoundError:
-        raise InputError("no such file", path=path) from None
-    except IsADirectoryError:
-        raise InputError("is a folder, not a session file", path=path) from None
-    except UnicodeDecodeError:
-        raise InputError("not a text file, so not a recorded session", path=path) from None
-    except OSError as e:
-        raise InputError(f"cannot be read: {e.strerror}", path=path) from None
-    try:
-        header = json.loads(first)
-    except json.JSONDecodeError:
-        raise InputError(
-            "line 1 is not a JSON header, so this is not a recorded session",
-            path=path,
-            line=1,
-        ) from None
-    if not isinstance(header, dict) or "format" not in header:
-        raise InputError("line 1 has no 'format'", path=path, line=1, field="format")
-    return header
+    """Line 1 of a JSON Lines session (at most `MAX_HEADER_BYTES` of it).
+
+    Raises:
+        InputError: naming the file (and line 1, field "format") when it cannot be read
+            or its line 1 is not a JSON object with a "format".
+    """
+    return decode_header(read_header_line(path), path)
 
 
 def for_file(path: str | Path, **overrides: Any) -> Driver:

@@ -21,6 +21,7 @@ import numpy as np
 from inputs.driver import Driver
 from inputs.errors import InputError
 from inputs.frames import Frame, Hand, HandFrame, RejectedFrame, SessionHeader
+from inputs.header import MAX_HEADER_BYTES, decode_header
 from inputs.registry import DriverEntry, register
 
 FORMAT = "hand-frames"
@@ -30,8 +31,11 @@ DIGIT_NAMES = ("thumb", "index", "middle", "ring", "pinky")
 BONE_NAMES = ("metacarpal", "proximal", "intermediate", "distal")
 # Normal and direction must be unit and perpendicular within this (writers round to 1e-4).
 UNIT_TOLERANCE = 0.01
-# Longest header line read while deciding whether a file is a session at all [bytes].
-_MAX_HEADER_BYTES = 1 << 16
+# Largest forward jump of `timestamp_us` after the last accepted frame [s] (default).
+DEFAULT_MAX_GAP_S = 600.0
+# `timestamp_us` is a signed 64-bit integer (LeapC's int64_t) [us].
+_TS_MIN_US = -(1 << 63)
+_TS_MAX_US = (1 << 63) - 1
 
 _NUM_TYPES = frozenset((int, float))
 # Offsets into the flat per-hand array.
@@ -45,12 +49,24 @@ class HandFileConfig:
 
     Attributes:
         path: the session file (JSON Lines, header format "hand-frames").
+        max_gap_s: largest forward jump of `timestamp_us` after the last accepted frame
+            [s]; a frame further ahead is rejected (a corrupted time would otherwise make
+            the session simulate the whole gap). `math.inf` turns the check off.
+
+    Raises:
+        InputError: `max_gap_s` is not a number > 0 (field "max_gap_s").
     """
 
     path: Path
+    max_gap_s: float = DEFAULT_MAX_GAP_S
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "path", Path(self.path))
+        gap = self.max_gap_s
+        if isinstance(gap, bool) or not isinstance(gap, int | float) or not gap > 0.0:
+            raise InputError(
+                f"max_gap_s must be a number of seconds > 0, got {gap!r}", field="max_gap_s"
+            )
 
 
 class _Bad(Exception):
@@ -82,27 +98,12 @@ def parse_header(raw: bytes, path: Path) -> SessionHeader:
             this reader can read.
     """
 
-    def bad(reason: str, field: str | None = "format") -> InputError:
+    def bad(reason: str, field: str) -> InputError:
         return InputError(reason, path=path, line=1, field=field)
 
-    if not raw.strip():
-        raise bad("empty first line; a hand session starts with its header")
-    if b"\x00" in raw:
-        raise bad("binary data, not a recorded session")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise bad("not UTF-8 text, so not a recorded session") from None
-    try:
-        header = json.loads(text)
-    except ValueError:
-        raise bad("line 1 is not a JSON header, so this is not a recorded session") from None
-    if not isinstance(header, dict):
-        raise bad("line 1 is not a JSON object, so this is not a recorded session")
-    if "format" not in header:
-        raise bad("header has no 'format'; expected 'hand-frames'")
+    header = decode_header(raw, path, expected=FORMAT)
     if header["format"] != FORMAT:
-        raise bad(f"format is {header['format']!r}; this driver reads {FORMAT!r}")
+        raise bad(f"format is {header['format']!r}; this driver reads {FORMAT!r}", "format")
     version = header.get("version")
     if type(version) is not int or version != VERSION:
         raise bad(f"unsupported version {version!r}; this reader supports {VERSION}", "version")
@@ -243,7 +244,13 @@ if msgspec is not None:
         hands: list[_MHand]
 
     _frame_decoder = msgspec.json.Decoder(_MFrame)
-    _MSGSPEC_ERRORS: tuple[type[Exception], ...] = (msgspec.DecodeError, _Slow, ValueError)
+    # RecursionError: nesting deeper than the interpreter's limit; `json` then says so.
+    _MSGSPEC_ERRORS: tuple[type[Exception], ...] = (
+        msgspec.DecodeError,
+        _Slow,
+        ValueError,
+        RecursionError,
+    )
 else:  # pragma: no cover
     _MSGSPEC_ERRORS = (_Slow,)
 
@@ -323,11 +330,11 @@ def _hand(
     )
 
 
-def _struct_frame(text: str, line: int, last_ts: int | None) -> HandFrame:
+def _struct_frame(text: str, line: int, last_ts: int | None, max_gap_s: float) -> HandFrame:
     fr = _frame_decoder.decode(text)
     ts = fr.timestamp_us
     raw_hands = fr.hands
-    if len(raw_hands) > 2 or (last_ts is not None and ts <= last_ts):
+    if len(raw_hands) > 2 or not _ts_fine(ts, last_ts, max_gap_s):
         raise _Slow
     hands = tuple([_struct_hand(h) for h in raw_hands])
     if len(hands) == 2 and (hands[0].type == hands[1].type or hands[0].id == hands[1].id):
@@ -339,22 +346,24 @@ class _Malformed(Exception):
     """The line is not JSON (internal)."""
 
 
-def _parse_text(text: str, line: int, last_ts: int | None) -> HandFrame:
+def _parse_text(text: str, line: int, last_ts: int | None, max_gap_s: float) -> HandFrame:
     """One frame line -> HandFrame; raises _Malformed, or _Bad with `.obj` set."""
     if ENGINE == "msgspec":
         try:
-            return _struct_frame(text, line, last_ts)
+            return _struct_frame(text, line, last_ts, max_gap_s)
         except _MSGSPEC_ERRORS:
             pass
     try:
         obj = json.loads(text)
+    except RecursionError:
+        raise _Malformed("not valid JSON: nested too deeply") from None
     except ValueError as e:
         msg = getattr(e, "msg", str(e))
         col = getattr(e, "colno", None)
         where = f" at column {col}" if col is not None else ""
         raise _Malformed(f"not valid JSON: {msg}{where}") from None
     try:
-        return _parse_frame(obj, line, last_ts)
+        return _parse_frame(obj, line, last_ts, max_gap_s)
     except _Bad as bad:
         bad.obj = obj
         raise
@@ -481,7 +490,34 @@ def _check_hand(h: Any, p: str) -> None:
 # --- frames ---------------------------------------------------------------------------
 
 
-def _frame_head(obj: Any, last_ts: int | None) -> tuple[int, int, list[Any]]:
+def _ts_fine(ts: int, last_ts: int | None, max_gap_s: float) -> bool:
+    """Whether `ts` [us] is a plausible next time after `last_ts` (see `_check_ts`)."""
+    if not _TS_MIN_US <= ts <= _TS_MAX_US:
+        return False
+    return last_ts is None or 0 < ts - last_ts <= max_gap_s * 1e6
+
+
+def _check_ts(ts: int, last_ts: int | None, max_gap_s: float) -> None:
+    """_Bad when `ts` [us] is out of int64, not after `last_ts`, or over `max_gap_s` later."""
+    if not _TS_MIN_US <= ts <= _TS_MAX_US:
+        raise _Bad("timestamp_us", "out of range; a time is a signed 64-bit integer [us]")
+    if last_ts is None:
+        return
+    if ts <= last_ts:
+        raise _Bad(
+            "timestamp_us",
+            f"{ts} does not increase (last accepted frame was at {last_ts} us)",
+        )
+    gap_us = ts - last_ts
+    if gap_us > max_gap_s * 1e6:
+        raise _Bad(
+            "timestamp_us",
+            f"{ts} jumps {gap_us / 1e6:.1f} s after the last accepted frame (at {last_ts} us);"
+            f" the most allowed is max_gap_s = {max_gap_s:g} s",
+        )
+
+
+def _frame_head(obj: Any, last_ts: int | None, max_gap_s: float) -> tuple[int, int, list[Any]]:
     """frame_id, timestamp_us and hands of a frame object, or _Bad."""
     if type(obj) is not dict:
         raise _Bad(None, f"expected a JSON object per line, got {_kind(obj)}")
@@ -491,11 +527,7 @@ def _frame_head(obj: Any, last_ts: int | None) -> tuple[int, int, list[Any]]:
     ts = _get(obj, "timestamp_us", "")
     if type(ts) is not int:
         raise _Bad("timestamp_us", f"expected an integer [us], got {_kind(ts)}")
-    if last_ts is not None and ts <= last_ts:
-        raise _Bad(
-            "timestamp_us",
-            f"{ts} does not increase (last accepted frame was at {last_ts} us)",
-        )
+    _check_ts(ts, last_ts, max_gap_s)
     hands = _get(obj, "hands", "")
     if type(hands) is not list:
         raise _Bad("hands", f"expected a list of hands, got {_kind(hands)}")
@@ -533,36 +565,43 @@ def hand_from_json(obj: Any, path: str = "hand") -> Hand:
     raise InputError("hand not accepted", field=path)  # pragma: no cover - validators agree
 
 
-def frame_from_json(obj: Any, line: int = 0, last_timestamp_us: int | None = None) -> HandFrame:
+def frame_from_json(
+    obj: Any,
+    line: int = 0,
+    last_timestamp_us: int | None = None,
+    max_gap_s: float = DEFAULT_MAX_GAP_S,
+) -> HandFrame:
     """A `HandFrame` from one decoded frame line.
 
     Args:
         obj: the decoded JSON object.
         line: the line number to record in the frame.
-        last_timestamp_us: the last accepted frame's time; this frame must be later.
+        last_timestamp_us: the last accepted frame's time; this frame must be later, by
+            at most `max_gap_s`.
+        max_gap_s: largest forward jump of the time after `last_timestamp_us` [s].
 
     Raises:
         InputError: naming the first offending field (dotted path, e.g.
             "hands[1].digits[2].bones[3].next_joint").
     """
     try:
-        return _parse_frame(obj, line, last_timestamp_us)
+        return _parse_frame(obj, line, last_timestamp_us, max_gap_s)
     except _Bad as bad:
         raise InputError(bad.reason, line=line or None, field=bad.field) from None
 
 
-def _parse_frame(obj: Any, line: int, last_ts: int | None) -> HandFrame:
+def _parse_frame(obj: Any, line: int, last_ts: int | None, max_gap_s: float) -> HandFrame:
     try:
         fid = obj["frame_id"]
         ts = obj["timestamp_us"]
         raw_hands = obj["hands"]
         if type(fid) is not int or type(ts) is not int or type(raw_hands) is not list:
             raise _Slow
-        if len(raw_hands) > 2 or (last_ts is not None and ts <= last_ts):
+        if len(raw_hands) > 2 or not _ts_fine(ts, last_ts, max_gap_s):
             raise _Slow
         hands = tuple([_fast_hand(h) for h in raw_hands])
     except _FAST_ERRORS:
-        fid, ts, raw_hands = _frame_head(obj, last_ts)
+        fid, ts, raw_hands = _frame_head(obj, last_ts, max_gap_s)
         for i, h in enumerate(raw_hands):
             _check_hand(h, f"hands[{i}]")
         # Both validators accept the same lines; reaching here means they disagree.
@@ -571,14 +610,14 @@ def _parse_frame(obj: Any, line: int, last_ts: int | None) -> HandFrame:
     return HandFrame(frame_id=fid, timestamp_us=ts, hands=hands, line=line)
 
 
-def _best_time(obj: Any, last_ts: int | None) -> tuple[int | None, int | None]:
-    """(timestamp_us, frame_id) to give a rejected line."""
+def _best_time(obj: Any, last_ts: int | None, max_gap_s: float) -> tuple[int | None, int | None]:
+    """(timestamp_us, frame_id) to give a rejected line: its own time only if plausible."""
     if type(obj) is not dict:
         return last_ts, None
     ts = obj.get("timestamp_us")
     fid = obj.get("frame_id")
     fid = fid if type(fid) is int else None
-    if type(ts) is int and (last_ts is None or ts > last_ts):
+    if type(ts) is int and _ts_fine(ts, last_ts, max_gap_s):
         return ts, fid
     return last_ts, fid
 
@@ -624,7 +663,7 @@ class HandFileDriver(Driver):
         except OSError as e:
             raise InputError(f"cannot be read: {e.strerror}", path=path) from None
         try:
-            self.header = parse_header(f.readline(_MAX_HEADER_BYTES), path)
+            self.header = parse_header(f.readline(MAX_HEADER_BYTES), path)
         except BaseException:
             f.close()
             raise
@@ -649,6 +688,7 @@ class HandFileDriver(Driver):
         if f is None:  # pragma: no cover - open() sets it or raises
             return
         path = str(self.config.path)
+        max_gap_s = self.config.max_gap_s
         last_ts: int | None = None
         lineno = 1
         for raw in f:
@@ -661,12 +701,12 @@ class HandFileDriver(Driver):
             if text.isspace() or not text:
                 continue
             try:
-                frame = _parse_text(text, lineno, last_ts)
+                frame = _parse_text(text, lineno, last_ts, max_gap_s)
             except _Malformed as e:
                 yield RejectedFrame(path, lineno, None, str(e), last_ts)
                 continue
             except _Bad as bad:
-                ts, fid = _best_time(bad.obj, last_ts)
+                ts, fid = _best_time(bad.obj, last_ts, max_gap_s)
                 yield RejectedFrame(path, lineno, bad.field, bad.reason, ts, fid)
                 continue
             last_ts = frame.timestamp_us
@@ -786,10 +826,29 @@ class HandSessionWriter:
         self.close()
 
     def open(self) -> IO[str]:
-        """Create the file and write the header (once); returns the open file."""
+        """Create the file and write the header (once); returns the open file.
+
+        Raises:
+            InputError: the file cannot be written (a folder, a missing folder, no
+                permission), naming `path`.
+        """
         if self._file is None:
-            self._file = open(self.path, "w", encoding="utf-8", newline="\n")  # noqa: SIM115
-            self._file.write(_dumps(self._header) + "\n")
+            try:
+                f = open(self.path, "w", encoding="utf-8", newline="\n")  # noqa: SIM115
+            except IsADirectoryError:
+                raise InputError("cannot write: is a folder", path=self.path) from None
+            except FileNotFoundError:
+                raise InputError(
+                    f"cannot write: folder {self.path.parent} does not exist", path=self.path
+                ) from None
+            except OSError as e:
+                raise InputError(f"cannot write: {e.strerror}", path=self.path) from None
+            try:
+                f.write(_dumps(self._header) + "\n")
+            except OSError as e:
+                f.close()
+                raise InputError(f"cannot write: {e.strerror}", path=self.path) from None
+            self._file = f
         return self._file
 
     def write(self, frame: HandFrame) -> None:

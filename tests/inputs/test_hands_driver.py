@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import inputs.hands.driver as drv
+import inputs.header as header_mod
 from inputs import registry
 from inputs.errors import InputError
 from inputs.frames import HandFrame, RejectedFrame
@@ -21,6 +22,7 @@ from inputs.hands import (
     HandPose,
     HandSessionWriter,
     SynthConfig,
+    frame_from_json,
     frame_to_json,
     hand_from_json,
     hand_to_json,
@@ -414,3 +416,188 @@ def test_registered_kind_and_format(tmp_path: Path) -> None:
         assert isinstance(d, HandFileDriver)
         with d:
             assert sum(isinstance(f, HandFrame) for f in d.frames()) == 3
+
+
+# --- robustness: nesting, implausible times, unwritable paths ---------------------------
+
+DEEP = "[" * 200_000
+DEEP_HEADER = "[" * 60_000  # deeper than the parser's limit, shorter than 64 KiB
+
+
+@pytest.mark.parametrize(
+    "text",
+    [DEEP, '{"frame_id": 1, "timestamp_us": 5, "hands": [], "x": ' + DEEP, '{"a":' * 100_000],
+    ids=["bare", "in an unknown key", "in an object"],
+)
+def test_deeply_nested_line_is_rejected(tmp_path: Path, engine: str, text: str) -> None:
+    path = _write(tmp_path / "s.jsonl", [_line(_frame_obj(0)), text, _line(_frame_obj(1))])
+    out = _read(path)
+    assert [type(f) for f in out] == [HandFrame, RejectedFrame, HandFrame]
+    assert (out[1].line, out[1].field) == (3, None)
+    assert "nested too deeply" in out[1].reason
+    assert out[1].timestamp_us == out[0].timestamp_us
+
+
+@pytest.mark.parametrize("reader", ["driver", "registry"])
+@pytest.mark.parametrize(
+    "first_line,words",
+    [
+        (DEEP_HEADER, "nested too deeply"),
+        ('{"format": "hand-frames", "x": ' + DEEP_HEADER, "nested too deeply"),
+        ('{"format": "hand-frames", "pad": "' + "x" * 70_000 + '"}', "longer than"),
+    ],
+    ids=["deep", "deep in a key", "too long"],
+)
+def test_bad_header_line_names_file_and_line_1(
+    tmp_path: Path, reader: str, first_line: str, words: str
+) -> None:
+    path = tmp_path / "s.jsonl"
+    path.write_text(first_line + "\n" + _line(_frame_obj(0)) + "\n", encoding="utf-8")
+    with pytest.raises(InputError) as e:
+        if reader == "driver":
+            HandFileDriver(HandFileConfig(path)).open()
+        else:
+            registry.for_file(path)
+    assert (e.value.path, e.value.line, e.value.field) == (str(path), 1, "format")
+    assert words in e.value.reason
+
+
+def test_registry_reads_at_most_64_kib_of_line_1(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    path = tmp_path / "s.jsonl"
+    path.write_bytes(b"x" * (10 * drv.MAX_HEADER_BYTES))  # one long line, no newline
+    sizes: list[int] = []
+    real_open = open
+
+    class Spy:
+        def __init__(self, f: Any) -> None:
+            self.f = f
+
+        def __enter__(self) -> Spy:
+            return self
+
+        def __exit__(self, *exc: object) -> None:
+            self.f.close()
+
+        def readline(self, size: int = -1) -> bytes:
+            sizes.append(size)
+            return self.f.readline(size)
+
+    monkeypatch.setattr(header_mod, "open", lambda *a, **k: Spy(real_open(*a, **k)), raising=False)
+    with pytest.raises(InputError) as e:
+        registry.read_header(path)
+    assert sizes == [drv.MAX_HEADER_BYTES]
+    assert (e.value.line, e.value.field) == (1, "format") and "longer than" in e.value.reason
+
+
+def test_registry_header_errors(tmp_path: Path) -> None:
+    cases = [(b"\xff\xfe{}\n", "UTF-8"), (b"[1]\n", "JSON object"), (b"{}\n", "no 'format'")]
+    for raw, words in cases:
+        path = tmp_path / "s.jsonl"
+        path.write_bytes(raw)
+        with pytest.raises(InputError) as e:
+            registry.read_header(path)
+        assert (e.value.path, e.value.line, e.value.field) == (str(path), 1, "format")
+        assert words in e.value.reason
+    with pytest.raises(InputError, match="folder"):
+        registry.read_header(tmp_path)
+
+
+def _timed(i: int, ts: int) -> dict[str, Any]:
+    obj = _frame_obj(i)
+    obj["timestamp_us"] = ts
+    return obj
+
+
+def test_timestamp_jump_over_max_gap_is_rejected(tmp_path: Path, engine: str) -> None:
+    t0 = 1_000_000
+    day_us = 86_400 * 10**6
+    lines = [
+        _timed(0, t0),
+        _timed(1, t0 + day_us),  # a corrupted time: one day later
+        _timed(2, t0 + 600 * 10**6),  # exactly the maximum gap after t0: accepted
+        _timed(0, t0 + 600 * 10**6 + 700 * 10**6),  # 700 s later: rejected
+        _timed(1, t0 + 600 * 10**6 + 1),
+    ]
+    path = _write(tmp_path / "s.jsonl", [_line(o) for o in lines])
+    out = _read(path)
+    assert [type(f) for f in out] == [HandFrame, RejectedFrame, HandFrame, RejectedFrame, HandFrame]
+    day, late = out[1], out[3]
+    assert isinstance(day, RejectedFrame) and isinstance(late, RejectedFrame)
+    for rej, gap_s in ((day, "86400.0 s"), (late, "700.0 s")):
+        assert rej.field == "timestamp_us"
+        assert gap_s in rej.reason and "600 s" in rej.reason
+    # The last accepted time stays in force, also as the rejected frames' time.
+    assert day.timestamp_us == t0
+    assert late.timestamp_us == t0 + 600 * 10**6
+
+
+def test_max_gap_s_is_configurable_and_validated(tmp_path: Path, engine: str) -> None:
+    path = _write(tmp_path / "s.jsonl", [_line(_timed(0, 0)), _line(_timed(1, 2_000_001))])
+    with HandFileDriver(HandFileConfig(path, max_gap_s=2.0)) as d:
+        out = list(d.frames())
+    assert [type(f) for f in out] == [HandFrame, RejectedFrame]
+    assert "2.0 s" in out[1].reason and "max_gap_s = 2 s" in out[1].reason
+    with HandFileDriver(HandFileConfig(path, max_gap_s=math.inf)) as d:
+        assert all(isinstance(f, HandFrame) for f in d.frames())
+    assert isinstance(registry.for_file(path, max_gap_s=5.0), HandFileDriver)
+    for bad in (0, -1.0, math.nan, "600", True, None):
+        with pytest.raises(InputError) as e:
+            HandFileConfig(path, max_gap_s=bad)  # type: ignore[arg-type]
+        assert e.value.field == "max_gap_s"
+
+
+@pytest.mark.parametrize("ts", [2**63, -(2**63) - 1, 10**30])
+def test_timestamp_outside_int64_is_rejected(tmp_path: Path, engine: str, ts: int) -> None:
+    bad = _frame_obj(0)
+    bad["timestamp_us"] = ts
+    bad["confidence_extra"] = 1
+    path = _write(tmp_path / "s.jsonl", [_line(bad), _line(_frame_obj(1))])
+    out = _read(path)
+    assert [type(f) for f in out] == [RejectedFrame, HandFrame]
+    assert out[0].field == "timestamp_us" and "64-bit" in out[0].reason
+    assert out[0].timestamp_us is None  # no accepted frame yet, and its own is unusable
+
+
+def test_other_rejection_does_not_carry_an_implausible_time(tmp_path: Path, engine: str) -> None:
+    f0 = _frame_obj(0)
+    bad = _timed(1, f0["timestamp_us"] + 10**12)  # 11.6 days later, and a bad field
+    bad["frame_id"] = "one"
+    path = _write(tmp_path / "s.jsonl", [_line(f0), _line(bad)])
+    out = _read(path)
+    assert isinstance(out[1], RejectedFrame) and out[1].field == "frame_id"
+    assert out[1].timestamp_us == f0["timestamp_us"]
+
+
+def test_int64_limits_are_accepted(tmp_path: Path, engine: str) -> None:
+    lines = [_timed(0, -(2**63)), _timed(1, 2**63 - 1)]
+    path = _write(tmp_path / "s.jsonl", [_line(o) for o in lines])
+    with HandFileDriver(HandFileConfig(path, max_gap_s=math.inf)) as d:
+        out = list(d.frames())
+    assert [f.timestamp_us for f in out] == [-(2**63), 2**63 - 1]
+    assert all(isinstance(f, HandFrame) for f in out)
+
+
+def test_frame_from_json_checks_time_like_the_driver() -> None:
+    obj = _timed(1, 601 * 10**6)
+    with pytest.raises(InputError) as e:
+        frame_from_json(obj, 3, last_timestamp_us=0)
+    assert (e.value.line, e.value.field) == (3, "timestamp_us") and "601.0 s" in e.value.reason
+    assert (
+        frame_from_json(obj, 3, last_timestamp_us=0, max_gap_s=700.0).timestamp_us
+        == obj["timestamp_us"]
+    )
+
+
+@pytest.mark.parametrize("where", ["folder", "missing folder"])
+def test_writer_open_names_an_unwritable_path(tmp_path: Path, where: str) -> None:
+    path = tmp_path if where == "folder" else tmp_path / "nope" / "s.jsonl"
+    w = HandSessionWriter(path)
+    with pytest.raises(InputError) as e:
+        with w:
+            pass
+    assert e.value.path == str(path) and e.value.reason.startswith("cannot write")
+    assert ("is a folder" if where == "folder" else "does not exist") in e.value.reason
+    with pytest.raises(InputError):
+        w.write(_frames(1)[0])
