@@ -7,7 +7,6 @@ replay in real time, slower or faster, paused, or restarted from the beginning.
 
 from __future__ import annotations
 
-import math
 import threading
 from collections.abc import Callable
 from typing import TYPE_CHECKING
@@ -26,14 +25,16 @@ MAX_CATCHUP_S = 0.25
 # Frames without timestamps do not advance time; bound the work of one tick anyway.
 MAX_FRAMES_PER_TICK = 600
 
+# The replay speed factors accepted (also the viewer's slider range).
 SPEED_MIN = 0.1
 SPEED_MAX = 10.0
 
 
 def _check_speed(speed: float) -> float:
     speed = float(speed)
-    if not (math.isfinite(speed) and speed > 0):
-        raise ConsoleError(f"replay speed must be a positive number, not {speed}")
+    # Written so that NaN fails too.
+    if not (SPEED_MIN <= speed <= SPEED_MAX):
+        raise ConsoleError(f"speed must be between {SPEED_MIN:g} and {SPEED_MAX:g}, not {speed:g}")
     return speed
 
 
@@ -46,12 +47,12 @@ class Player:
 
     Args:
         session_factory: makes a fresh session (called now and on every restart).
-        speed: playback speed factor (1 = recorded timing); must be positive.
+        speed: playback speed factor (1 = recorded timing), `SPEED_MIN` to `SPEED_MAX`.
         paused: start paused.
         clock: time source (default: the wall); a `SimClock` in tests.
 
     Raises:
-        ConsoleError: if `speed` is not a positive number.
+        ConsoleError: if `speed` is outside `SPEED_MIN` to `SPEED_MAX`.
     """
 
     def __init__(
@@ -143,7 +144,7 @@ class Player:
         """Change the speed factor from now on (what has been played stays).
 
         Raises:
-            ConsoleError: if `speed` is not a positive number.
+            ConsoleError: if `speed` is outside `SPEED_MIN` to `SPEED_MAX`.
         """
         speed = _check_speed(speed)
         with self.lock:

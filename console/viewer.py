@@ -10,6 +10,8 @@ goes to every browser.
 
 from __future__ import annotations
 
+import errno
+import socket
 import sys
 import threading
 import time
@@ -24,10 +26,12 @@ import numpy.typing as npt
 import viser
 
 from console.clock import WallClock
+from console.errors import ConsoleError
 from console.player import SPEED_MAX, SPEED_MIN, Player, SessionFactory
 
 if TYPE_CHECKING:
     from console.session import Session
+    from sim.command import RobotState
 
 UPDATE_HZ = 30.0
 
@@ -171,11 +175,29 @@ def format_progress(command: Any, count: int, required: int) -> str:
     return f"{getattr(command, 'value', command)} {count}/{required}"
 
 
-def _format_status(session: Session) -> str:
-    state = session.robot_state()
+_STOP_KINDS = {"not_reachable": "not reachable", "estop": "emergency stop"}
+
+
+def format_status(state: RobotState, last_stop: Any = None) -> str:
+    """The robot's status, and its latest stop of its own if it had one.
+
+    The session holds the robot right after a "not reachable" stop, so the status is
+    back to "ok" at once; the last stop is what tells the operator that it happened.
+
+    Args:
+        state: the robot's state now.
+        last_stop: the session's `last_stop` (with `t_s` [s], `kind`, `message`), or None.
+
+    Returns:
+        e.g. "ok — last stop at 3.42 s: not reachable: near singularity".
+    """
     text = state.status.value
     if state.message:
         text += f": {state.message}"
+    if last_stop is not None:
+        kind = _STOP_KINDS.get(last_stop.kind, last_stop.kind)
+        why = kind if last_stop.message in ("", kind) else f"{kind}: {last_stop.message}"
+        text += f" — last stop at {last_stop.t_s:.2f} s: {why}"
     return text
 
 
@@ -209,7 +231,7 @@ class Viewer:
             authentication).
         port: port to ask for; viser takes the next free one if it is busy, and 0 lets the
             system choose. `url` tells the one bound.
-        speed: replay speed factor, 0.1 to 10.
+        speed: replay speed factor, `SPEED_MIN` to `SPEED_MAX` (0.1 to 10).
         paused: start paused.
     """
 
@@ -243,12 +265,22 @@ class Viewer:
     # -- lifecycle --------------------------------------------------------------------------
 
     def start(self) -> Viewer:
-        """Make the session, bind the server, build the page and start updating it."""
+        """Make the session, bind the server, build the page and start updating it.
+
+        Raises:
+            ConsoleError: if the speed is out of range, or the server cannot bind
+                (an address not on this machine, a port it may not use).
+        """
         self._stop.clear()
         self.player = Player(
             self._factory, speed=self._speed, paused=self._paused, clock=WallClock()
         )
-        self.server = viser.ViserServer(host=self.host, port=self.requested_port, verbose=False)
+        try:
+            self.server = _bind_server(self.host, self.requested_port)
+        except ConsoleError:
+            self.player.close()
+            self.player = None
+            raise
         with self.player.lock:
             self._build_scene(self.player.session)
             self._build_gui(self.player.session)
@@ -504,8 +536,11 @@ class Viewer:
             self._speed_slider = gui.add_slider(
                 "Speed", min=SPEED_MIN, max=SPEED_MAX, step=0.1, initial_value=player.speed
             )
+            # Clamped: a browser can send any number.
             self._speed_slider.on_update(
-                lambda _: player.set_speed(max(SPEED_MIN, float(self._speed_slider.value)))
+                lambda _: player.set_speed(
+                    min(SPEED_MAX, max(SPEED_MIN, float(self._speed_slider.value)))
+                )
             )
             self._time = gui.add_text("Time", "0.00 s", disabled=True)
 
@@ -534,7 +569,7 @@ class Viewer:
     def _show_error(self, text: str) -> None:
         self._set_attr("status", self._status, "value", f"viewer error: {text}")
 
-    def _update_gui(self, session: Session) -> None:
+    def _update_gui(self, session: Session, state: RobotState) -> None:
         _, player = self._live()
         self._set_attr("play_label", self._play, "label", "Pause" if player.is_playing else "Play")
         ended = " (end)" if session.ended else ""
@@ -550,10 +585,12 @@ class Viewer:
         )
         self._set_attr("progress", self._progress, "value", round(100.0 * p.fraction, 1))
 
-        tip_mm, axis_deg = session.errors()
+        tip_mm, axis_deg = session.errors(state)
         self._set_attr("tip_error", self._tip_error, "value", f"{tip_mm:.1f} mm")
         self._set_attr("axis_error", self._axis_error, "value", f"{axis_deg:.1f}°")
-        self._set_attr("status", self._status, "value", _format_status(session))
+        # getattr: sessions without `last_stop` show the status alone.
+        status = format_status(state, getattr(session, "last_stop", None))
+        self._set_attr("status", self._status, "value", status)
         self._set_attr("target", self._target, "value", session.target.name)
         self._set_attr("estop_disabled", self._clear, "disabled", not session.estopped)
 
@@ -581,13 +618,51 @@ class Viewer:
                 self._last_frame = None
             self._update_geoms(session)
             self._update_active_target(session)
-            tip = np.asarray(session.robot_state().tip_pos_base_m, dtype=np.float64)
+            # Once per update: each call runs the robot's kinematics and Jacobian.
+            state = session.robot_state()
+            tip = np.asarray(state.tip_pos_base_m, dtype=np.float64)
             self._update_trail(tip)
             self._send(
                 "tip", tuple(np.round(tip, 6)), lambda _: setattr(self._tip, "position", tip)
             )
             self._update_hands(session)
-            self._update_gui(session)
+            self._update_gui(session, state)
+
+
+def _check_bindable(host: str, port: int) -> None:
+    """Raise `ConsoleError` if a server could not listen on `host`:`port`.
+
+    viser retries the next port on any OSError and, when every try fails (an address
+    that is not this machine's), never returns; so the address is tried here first.
+    A port in use is fine: viser moves on to the next one.
+    """
+    where = f"{host}:{port}"
+    try:
+        infos = socket.getaddrinfo(
+            host or None, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE
+        )
+    except OSError as e:  # socket.gaierror: a name that does not resolve
+        raise ConsoleError(f"cannot serve on {where}: {e.strerror or e}") from e
+    for family, kind, proto, _, addr in infos:
+        try:
+            with socket.socket(family, kind, proto) as s:
+                # As asyncio's create_server does, so that the same ports pass.
+                s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+                if family == socket.AF_INET6:
+                    s.setsockopt(socket.IPPROTO_IPV6, socket.IPV6_V6ONLY, 1)
+                s.bind(addr)
+        except OSError as e:
+            if e.errno != errno.EADDRINUSE:
+                raise ConsoleError(f"cannot serve on {where}: {e.strerror or e}") from e
+
+
+def _bind_server(host: str, port: int) -> viser.ViserServer:
+    """A started viser server on `host` (`port`, or the next free one)."""
+    _check_bindable(host, port)
+    try:
+        return viser.ViserServer(host=host, port=port, verbose=False)
+    except OSError as e:  # should the address go away between the check and the bind
+        raise ConsoleError(f"cannot serve on {host}:{port}: {e.strerror or e}") from e
 
 
 def serve(
@@ -603,6 +678,9 @@ def serve(
 
     Returns:
         0, the process exit status.
+
+    Raises:
+        ConsoleError: if the speed is out of range or the server cannot bind.
     """
     viewer = Viewer(session_factory, host=host, port=port, speed=speed, paused=paused).start()
     try:

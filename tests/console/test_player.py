@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 import pytest
 
 from console.clock import SimClock
 from console.errors import ConsoleError
-from console.player import MAX_CATCHUP_S, Player
+from console.player import MAX_CATCHUP_S, SPEED_MAX, SPEED_MIN, Player
 
 FRAME_DT_S = 1.0 / 60.0
 
@@ -128,13 +129,29 @@ def test_set_speed_keeps_what_was_played() -> None:
     assert player.session.t_s == pytest.approx(0.9, abs=FRAME_DT_S + 1e-9)
 
 
-@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf")])
-def test_bad_speed_is_refused(bad: float) -> None:
-    with pytest.raises(ConsoleError, match="speed"):
+@pytest.mark.parametrize("bad", [0.0, -1.0, 0.05, 20.0, float("nan"), float("inf")])
+def test_speed_outside_the_range_is_refused_naming_the_range(bad: float) -> None:
+    expected = f"speed must be between {SPEED_MIN:g} and {SPEED_MAX:g}, not {bad:g}"
+    with pytest.raises(ConsoleError, match=re.escape(expected)):
         _player(speed=bad)
     player, _, _ = _player()
-    with pytest.raises(ConsoleError, match="speed"):
+    with pytest.raises(ConsoleError, match=re.escape(expected)):
         player.set_speed(bad)
+    assert player.speed == 1.0  # a refused speed changes nothing
+
+
+def test_speed_message_reads_as_documented() -> None:
+    with pytest.raises(ConsoleError, match=r"^speed must be between 0\.1 and 10, not 20$"):
+        _player(speed=20)
+
+
+@pytest.mark.parametrize("edge", [SPEED_MIN, SPEED_MAX])
+def test_the_ends_of_the_speed_range_are_accepted(edge: float) -> None:
+    player, _, _ = _player(speed=edge)
+    assert player.speed == edge
+    player.set_speed(1.0)
+    player.set_speed(edge)
+    assert player.speed == edge
 
 
 def test_restart_starts_a_fresh_session_from_zero() -> None:

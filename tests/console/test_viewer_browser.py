@@ -7,10 +7,12 @@ for the effect, with a bounded timeout. Runs as root in CI, hence --no-sandbox.
 
 from __future__ import annotations
 
+import errno
 import shutil
 import socket
 import time
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +20,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from console.viewer import Viewer, geom_mesh
+from console.errors import ConsoleError
+from console.viewer import Viewer, format_status, geom_mesh
 
 CHROMIUM_ARGS = [
     "--no-sandbox",
@@ -132,7 +135,139 @@ def test_target_dropdown_sets_the_sessions_target(viewer: Viewer, page: Any) -> 
     wait_until(lambda: player.session.target.name == other, EFFECT_TIMEOUT_S, f"target {other}")
 
 
+def test_robot_status_shows_the_last_stop_after_the_robot_is_ok_again(
+    viewer: Viewer, page: Any
+) -> None:
+    player = viewer.player
+    assert player is not None
+    if not hasattr(player.session, "last_stop"):
+        pytest.skip("this session has no `last_stop` yet")
+    page.get_by_role("button", name="EMERGENCY STOP").click()
+    wait_until(lambda: player.session.estopped, EFFECT_TIMEOUT_S, "the session to be e-stopped")
+    page.get_by_role("button", name="Clear e-stop").click()
+    wait_until(lambda: not player.session.estopped, EFFECT_TIMEOUT_S, "the e-stop to clear")
+    # viser's label points at no input (its `for` is not the input's id): find the row.
+    status = page.locator(
+        "xpath=//label[text()='Robot status']"
+        "/ancestor::div[contains(@class, 'mantine-Flex-root')][1]//input"
+    )
+    wait_until(
+        lambda: status.input_value().startswith("ok — last stop at 0.00 s: emergency stop"),
+        EFFECT_TIMEOUT_S,
+        "the page's robot status to show the cleared emergency stop",
+    )
+
+
 # -- without a browser -----------------------------------------------------------------------
+
+
+def _state(status: Any, message: str = "") -> Any:
+    from sim.command import RobotState
+
+    zeros = np.zeros(7)
+    tip = np.zeros(3)
+    return RobotState(0.0, zeros, zeros, tip, tip, tip, status, message)
+
+
+@dataclass(frozen=True)
+class _Stop:
+    t_s: float
+    kind: str
+    message: str
+
+
+def test_status_text_names_the_last_stop() -> None:
+    from sim.command import RobotStatus
+
+    ok = _state(RobotStatus.OK)
+    assert format_status(ok) == "ok"
+    stop = _Stop(3.421, "not_reachable", "near singularity (sigma_min 0.01)")
+    assert (
+        format_status(ok, stop)
+        == "ok — last stop at 3.42 s: not reachable: near singularity (sigma_min 0.01)"
+    )
+    estopped = _state(RobotStatus.ESTOP, "emergency stop")
+    assert (
+        format_status(estopped, _Stop(1.0, "estop", "emergency stop"))
+        == "estop: emergency stop — last stop at 1.00 s: emergency stop"
+    )
+
+
+def test_viewer_status_shows_a_stop_the_robot_recovered_from(
+    session_factory: Callable[[], Any],
+) -> None:
+    v = Viewer(session_factory, port=0, paused=True).start()
+    try:
+        player = v.player
+        assert player is not None
+        if not hasattr(player.session, "last_stop"):
+            pytest.skip("this session has no `last_stop` yet")
+        player.emergency_stop()
+        player.clear_emergency_stop()
+        wait_until(
+            lambda: v._status.value == "ok — last stop at 0.00 s: emergency stop",
+            EFFECT_TIMEOUT_S,
+            "the status to show the cleared emergency stop",
+        )
+    finally:
+        v.stop()
+
+
+def test_one_update_reads_the_robot_state_once(session_factory: Callable[[], Any]) -> None:
+    v = Viewer(session_factory, port=0, paused=True).start()
+    try:
+        player = v.player
+        assert player is not None
+        with player.lock:  # the update thread waits meanwhile
+            session = player.session
+            calls: list[None] = []
+            read = session.robot_state
+            session.robot_state = lambda: calls.append(None) or read()
+            v._update(session)
+            del session.robot_state
+        assert len(calls) == 1
+    finally:
+        v.stop()
+
+
+# TEST-NET-3 (RFC 5737): never an address of this machine, so binding it fails; nothing
+# is sent to it.
+NOT_HERE = "203.0.113.7"
+
+
+def test_an_address_not_on_this_machine_is_a_console_error(
+    session_factory: Callable[[], Any],
+) -> None:
+    v = Viewer(session_factory, host=NOT_HERE, port=8080, paused=True)
+    with pytest.raises(ConsoleError, match=rf"^cannot serve on {NOT_HERE}:8080: \S"):
+        v.start()
+    assert v.server is None and v.player is None
+    v.stop()  # still idempotent
+
+
+def test_a_port_not_permitted_is_a_console_error(
+    session_factory: Callable[[], Any], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def refuse(self: socket.socket, addr: Any) -> None:
+        raise PermissionError(errno.EACCES, "Permission denied")
+
+    monkeypatch.setattr(socket.socket, "bind", refuse)
+    v = Viewer(session_factory, host="127.0.0.1", port=80, paused=True)
+    with pytest.raises(ConsoleError, match=r"^cannot serve on 127\.0\.0\.1:80: Permission denied$"):
+        v.start()
+    assert v.server is None
+
+
+def test_a_busy_port_moves_on_to_the_next_one(session_factory: Callable[[], Any]) -> None:
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        taken = busy.getsockname()[1]
+        v = Viewer(session_factory, port=taken, paused=True).start()
+        try:
+            assert v.port != taken
+        finally:
+            v.stop()
 
 
 def test_viewer_binds_localhost_by_default(session_factory: Callable[[], Any]) -> None:
