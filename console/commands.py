@@ -37,16 +37,3 @@ class Reason(enum.StrEnum):
     ESTOP = "estop"
     NOT_REACHABLE = "not_reachable"
     END = "end"
-
-
-REASON_TEXT: dict[Reason, str] = {
-    Reason.MATCH: "the frame matches the command",
-    Reason.NO_MATCH: "the gesture matches no command",
-    Reason.NOT_ENABLED: "the enabling hand is not a palm-down fist",
-    Reason.HAND_LOST: "a hand the command needs is not tracked",
-    Reason.REJECTED: "the frame was rejected as bad input",
-    Reason.TIMEOUT: "frames stopped arriving",
-    Reason.ESTOP: "emergency stop",
-    Reason.NOT_REACHABLE: "the robot cannot follow the command",
-    Reason.END: "the session ended",
-}

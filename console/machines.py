@@ -98,6 +98,7 @@ class DebouncedMachine:
             self.counters[c] = 0
         self.engaged = None
         self.inhibited = None
+        self._last_frame_id = -1
         self._last_t_s = None
 
     @property
@@ -165,6 +166,13 @@ class DebouncedMachine:
 
     def emergency_stop(self, t_s: float) -> list[Event]:
         """Release at once and clear every counter."""
+        return self._release_all(Reason.ESTOP, t_s)
+
+    def end(self, t_s: float) -> list[Event]:
+        """The input has ended: release what is engaged and clear every counter."""
+        return self._release_all(Reason.END, t_s)
+
+    def _release_all(self, reason: Reason, t_s: float) -> list[Event]:
         for c in self.counters:
             self.counters[c] = 0
-        return self._release(Reason.ESTOP, self._last_frame_id, t_s)
+        return self._release(reason, self._last_frame_id, t_s)

@@ -23,18 +23,9 @@ import numpy as np
 import numpy.typing as npt
 
 from console.commands import Command
-from console.decode.gestures import GestureTable, HandRule, PalmDirection
+from console.decode.gestures import PALM_AXES, GestureTable, HandRule, PalmDirection
 from inputs.hands.model import HandPose
 from mapping.coarse import CoarseConfig
-
-_PALM_NORMALS: dict[PalmDirection, tuple[float, float, float]] = {
-    PalmDirection.DOWN: (0.0, -1.0, 0.0),
-    PalmDirection.UP: (0.0, 1.0, 0.0),
-    PalmDirection.LEFT: (-1.0, 0.0, 0.0),
-    PalmDirection.RIGHT: (1.0, 0.0, 0.0),
-    PalmDirection.TOWARD: (0.0, 0.0, 1.0),
-    PalmDirection.AWAY: (0.0, 0.0, -1.0),
-}
 
 LEFT_PALM_MM = (-110.0, 190.0, 20.0)
 RIGHT_PALM_MM = (110.0, 200.0, 20.0)
@@ -42,7 +33,7 @@ RIGHT_PALM_MM = (110.0, 200.0, 20.0)
 
 def pose_for_rule(rule: HandRule, palm_position_mm: tuple[float, float, float]) -> HandPose:
     """A hand pose that meets a gesture-table rule: fingers straight or curled, palm facing."""
-    normal = _PALM_NORMALS[rule.palm]
+    normal = PALM_AXES[rule.palm]
     # Fingers point away from the operator unless the palm faces along z.
     direction = (0.0, 0.0, -1.0) if abs(normal[2]) < 0.5 else (0.0, 1.0, 0.0)
     flex = tuple(0.0 if s else 1.0 for s in rule.fingers)
@@ -279,5 +270,5 @@ class SimulatedOperator:
 
     @property
     def finished(self) -> bool:
-        """Done, and it has shown its resting hands long enough."""
+        """It has decided the tip is where it wants it (and rests its hands from then on)."""
         return self.done and self.done_at_s is not None

@@ -41,7 +41,9 @@ class RerunRecorder:
             raise ConsoleError("writing .rrd files needs rerun-sdk: pip install rerun-sdk") from e
         self.rr = rr
         self.path = Path(path)
-        if self.path.parent and not self.path.parent.exists():
+        if self.path.is_dir():
+            raise ConsoleError(f"{self.path}: is a folder; --rrd needs a file name")
+        if not self.path.parent.is_dir():
             raise ConsoleError(f"{self.path}: folder {self.path.parent} does not exist")
         self.every = max(1, int(every_n_frames))
         self.rec: Any = None
@@ -52,7 +54,10 @@ class RerunRecorder:
         rr = self.rr
         # A fixed recording id keeps two replays' files comparable.
         self.rec = rr.RecordingStream("contactless-console", recording_id=session.name)
-        self.rec.save(str(self.path))
+        try:
+            self.rec.save(str(self.path))
+        except (OSError, RuntimeError) as e:
+            raise ConsoleError(f"{self.path}: cannot write the rerun recording: {e}") from None
         pts = []
         labels = []
         for t in session.plan.targets:
@@ -64,18 +69,21 @@ class RerunRecorder:
         names = [session.robot.model.joint(i).name for i in range(7)]
         self._joint_paths = [f"robot/q_rad/{n}" for n in names]
 
-    def on_frame(self, session: Session) -> None:
-        rr = self.rr
+    def _stream(self, session: Session) -> Any:
         if self.rec is None:
             self._open(session)
-        rec = self.rec
+        return self.rec
+
+    def on_frame(self, session: Session) -> None:
+        rr = self.rr
+        rec = self._stream(session)
         rec.set_time("sim_time", duration=session.t_s)
         frame = session.last_frame
         if isinstance(frame, HandFrame):
             for hand in frame.hands:
                 b = hand.bones_mm.reshape(-1, 2, 3)
                 rec.log(f"hands/{hand.type}/joints", rr.Points3D(b[:, 1], radii=2.0))
-                rec.log(f"hands/{hand.type}/bones", rr.LineStrips3D(b))
+                rec.log(f"hands/{hand.type}/bones", rr.LineStrips3D(b.astype(np.float32)))
         cand = session.last_candidate
         if cand is not None:
             rec.log(
@@ -97,24 +105,24 @@ class RerunRecorder:
         rec.log("metrics/axis_error_deg", rr.Scalars(axis_deg))
 
     def on_event(self, session: Session, event: Event) -> None:
-        if self.rec is None:
-            self._open(session)
         rr = self.rr
-        self.rec.set_time("sim_time", duration=event.t_s)
-        self.rec.log(
+        rec = self._stream(session)
+        rec.set_time("sim_time", duration=event.t_s)
+        rec.log(
             "commands/events",
             rr.TextLog(
                 f"{event.kind.value} {event.command.value} ({event.reason.value})", level="INFO"
             ),
         )
-        self.rec.log(
+        rec.log(
             "commands/engaged",
             rr.TextLog(session.engaged.value if session.engaged else "none"),
         )
 
     def on_end(self, session: Session, summary: dict[str, Any]) -> None:
-        if self.rec is None:
-            self._open(session)
+        rec = self._stream(session)
         if self._trail:
-            self.rec.log("robot/tip_trail", self.rr.LineStrips3D([np.array(self._trail)]))
-        self.rec.flush()
+            rec.log(
+                "robot/tip_trail", self.rr.LineStrips3D([np.array(self._trail, dtype=np.float32)])
+            )
+        rec.flush()

@@ -15,9 +15,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
-from console.commands import Command, Reason, Source
-from console.decode.gestures import Candidate, GestureDecoder, GestureTable, load_gesture_table
-from console.machines import DebouncedMachine, Event, Progress
+from console.commands import Command, Reason
+from console.decode.gestures import Candidate, GestureTable, load_gesture_table
+from console.errors import ConsoleError
+from console.frontend import FrontEnd
+from console.machines import Event, Progress
 from inputs.driver import Driver
 from inputs.frames import Frame, RejectedFrame
 from mapping.coarse import CoarseConfig, CoarseMapper, load_coarse_config
@@ -25,6 +27,9 @@ from sim.command import HOLD, RobotState, RobotStatus
 from sim.metrics import axis_error_deg, tip_error_mm
 from sim.plan import NavigationPlan, Target, default_plan, load_plan
 from sim.robot import NeedleHolder, RobotConfig
+
+# After the last frame the session lets the robot come to rest for at most this long [s].
+SETTLE_MAX_S = 3.0
 
 
 @dataclass(frozen=True)
@@ -61,9 +66,10 @@ class Loaded:
 
     @classmethod
     def from_config(cls, config: SessionConfig) -> Loaded:
+        table = load_gesture_table(config.gestures_path)
         return cls(
-            table=load_gesture_table(config.gestures_path),
-            coarse=load_coarse_config(config.mapping_path),
+            table=table,
+            coarse=load_coarse_config(config.mapping_path, [c.value for c in table.commands]),
             plan=load_plan(config.plan_path) if config.plan_path else default_plan(),
             robot=(
                 RobotConfig.from_yaml(config.robot_config_path)
@@ -83,8 +89,10 @@ class Observer(Protocol):
     def on_end(self, session: Session, summary: dict[str, Any]) -> None: ...
 
 
-@dataclass
+@dataclass(frozen=True)
 class Message:
+    """Something the user should read: a rejected frame, a robot warning."""
+
     t_s: float
     frame_id: int | None
     level: str
@@ -99,12 +107,25 @@ class Message:
         }
 
 
+@dataclass(frozen=True)
+class Stop:
+    """The robot stopped by itself: a command it could not follow, or the emergency stop."""
+
+    t_s: float
+    kind: str  # "not_reachable" | "estop"
+    message: str
+
+    def to_json(self) -> dict[str, Any]:
+        return {"t": round(self.t_s, 6), "kind": self.kind, "message": self.message}
+
+
 @dataclass
 class _Stats:
     frames: int = 0
     rejected: int = 0
     events: list[Event] = field(default_factory=list)
     messages: list[Message] = field(default_factory=list)
+    stops: list[Stop] = field(default_factory=list)
 
 
 class Session:
@@ -128,13 +149,9 @@ class Session:
         self.name = name
         self.driver = driver
         self.observers = list(observers)
-        self.decoder = GestureDecoder(self.loaded.table)
-        self.machine = DebouncedMachine(
-            self.loaded.table.commands,
-            Source.GESTURE,
-            self.config.required_frames,
-            self.config.timeout_s,
-        )
+        self.front = FrontEnd(self.loaded.table, self.config.required_frames, self.config.timeout_s)
+        self.decoder = self.front.decoder
+        self.machine = self.front.machine
         self.mapper = CoarseMapper(self.loaded.coarse)
         self.plan = self.loaded.plan
         self.robot = NeedleHolder(self.loaded.robot, self.plan)
@@ -144,12 +161,12 @@ class Session:
             self.driver.open()
         self.target: Target = self._choose_target()
         self.stats = _Stats()
-        self.t0_us: int | None = None
         self.t_s = 0.0
         self.last_frame: Frame | None = None
         self.last_candidate: Candidate | None = None
         self.estopped = False
         self.ended = False
+        self.ended_cleanly = False
         self._last_status = RobotStatus.OK
         self._frames: Iterator[Frame] | None = None
         self._wall_start: float | None = None
@@ -157,14 +174,21 @@ class Session:
     # -- set-up -------------------------------------------------------------------------
 
     def _choose_target(self) -> Target:
-        name = self.config.target
-        if name is None and self.driver is not None:
-            header = getattr(self.driver, "header", None)
-            extra = getattr(header, "extra", None) or {}
-            t = extra.get("target") if isinstance(extra, dict) else None
-            if isinstance(t, str) and any(x.name == t for x in self.plan.targets):
-                name = t
-        return self.plan.target(name) if name else self.plan.targets[0]
+        if self.config.target is not None:
+            return self.plan.target(self.config.target)
+        header = getattr(self.driver, "header", None)
+        extra = getattr(header, "extra", None) or {}
+        wanted = extra.get("target") if isinstance(extra, dict) else None
+        if wanted is None:
+            return self.plan.targets[0]
+        if not isinstance(wanted, str) or wanted not in self.plan.target_names:
+            where = getattr(self.driver, "description", "the session")
+            raise ConsoleError(
+                f"{where}: header field 'target' names {wanted!r}, which plan "
+                f"'{self.plan.name}' does not have (targets: {', '.join(self.plan.target_names)}); "
+                "give the plan it was recorded with (--plan) or a target (--target)"
+            )
+        return self.plan.target(wanted)
 
     def set_target(self, name: str) -> None:
         self.target = self.plan.target(name)
@@ -177,16 +201,8 @@ class Session:
             for o in self.observers:
                 o.on_event(self, ev)
 
-    def _frame_time_s(self, frame: Frame) -> float:
-        ts = frame.timestamp_us
-        if ts is None:
-            return self.t_s
-        if self.t0_us is None:
-            self.t0_us = ts
-        return max(self.t_s, (ts - self.t0_us) * 1e-6)
-
     def _advance_robot(self, t_s: float) -> None:
-        if t_s <= self.robot.data.time:
+        if t_s <= self.robot.t_s:
             return
         self.robot.step_to(t_s)
         status = self.robot.status
@@ -195,9 +211,11 @@ class Session:
             if status == RobotStatus.NOT_REACHABLE:
                 msg = self.robot.state().message
                 self.stats.messages.append(Message(t_s, None, "warning", msg))
+                self.stats.stops.append(Stop(t_s, "not_reachable", msg))
                 self._emit(self.machine.force_release(Reason.NOT_REACHABLE, t_s))
                 self.mapper.reset()
                 self.robot.command(HOLD)
+                self._last_status = self.robot.status
 
     def process(self, frame: Frame) -> list[Event]:
         """Run one frame through the pipeline; returns the events it caused."""
@@ -205,28 +223,24 @@ class Session:
             self._wall_start = time.perf_counter()
         n_before = len(self.stats.events)
         t_prev = self.t_s
-        t = self._frame_time_s(frame)
+        t = self.front.clock(frame)
         # A gap longer than the timeout releases at the deadline, not at the next frame.
-        deadline = self.machine.deadline_s()
-        if deadline is not None and t > deadline:
+        deadline = self.front.timeout_before(t)
+        if deadline is not None:
             self._advance_robot(deadline)
-            self._emit(self.machine.check_timeout(t))
+            self._emit(self.front.release_on_timeout(t))
             self.robot.command(self.mapper.update(self.machine.engaged, deadline - t_prev))
             t_prev = deadline
         self._advance_robot(t)
         self.t_s = t
         self.stats.frames += 1
-        frame_id = frame.frame_id if frame.frame_id is not None else -1
         if isinstance(frame, RejectedFrame):
             self.stats.rejected += 1
             self.stats.messages.append(Message(t, frame.frame_id, "error", frame.message))
-        if self.estopped:
-            cand = Candidate(None, Reason.ESTOP)
-        else:
-            cand = self.decoder.decode(frame)
+        cand, events = self.front.feed(frame, Reason.ESTOP if self.estopped else None)
         self.last_frame = frame
         self.last_candidate = cand
-        self._emit(self.machine.update(cand.command, cand.reason, frame_id, t))
+        self._emit(events)
         self.robot.command(self.mapper.update(self.machine.engaged, t - t_prev))
         for o in self.observers:
             o.on_frame(self)
@@ -241,9 +255,8 @@ class Session:
     def step(self) -> bool:
         """Process the driver's next frame; False when the recording has ended."""
         self.open()
-        if self.ended:
+        if self.ended or self._frames is None:
             return False
-        assert self._frames is not None
         frame = next(self._frames, None)
         if frame is None:
             self.ended = True
@@ -263,7 +276,17 @@ class Session:
         return self.finish()
 
     def finish(self) -> dict[str, Any]:
-        """End the session: release what is engaged, let the robot come to rest, summarise."""
+        """End the session: release what is engaged, let the robot come to rest (at most
+        `SETTLE_MAX_S` of simulated time past the last frame), summarise."""
+        if not self.ended_cleanly:
+            self.ended_cleanly = True
+            self._emit(self.machine.end(self.t_s))
+            t, dt = self.robot.t_s, 0.01
+            t_end = t + SETTLE_MAX_S
+            while t < t_end and not (self.mapper.at_rest and self.robot.at_rest):
+                self.robot.command(self.mapper.update(None, dt))
+                t += dt
+                self.robot.step_to(t)
         summary = self.summary()
         for o in self.observers:
             o.on_end(self, summary)
@@ -278,6 +301,7 @@ class Session:
         self.mapper.reset()
         self._emit(self.machine.emergency_stop(self.t_s))
         self.stats.messages.append(Message(self.t_s, None, "warning", "emergency stop"))
+        self.stats.stops.append(Stop(self.t_s, "estop", "emergency stop"))
 
     def clear_emergency_stop(self) -> None:
         self.estopped = False
@@ -292,6 +316,11 @@ class Session:
     @property
     def progress(self) -> Progress:
         return self.machine.progress
+
+    @property
+    def last_stop(self) -> Stop | None:
+        """The robot's latest stop of its own (not reachable, emergency stop), if any."""
+        return self.stats.stops[-1] if self.stats.stops else None
 
     def robot_state(self) -> RobotState:
         return self.robot.state()
@@ -321,6 +350,7 @@ class Session:
             "max_joint_speed_ratio": round(float(self.robot.max_joint_speed_ratio), 6),
             "tip_pos_base_m": [round(float(x), 6) for x in state.tip_pos_base_m],
             "robot_status": state.status.value,
+            "stops": [x.to_json() for x in self.stats.stops],
             "messages": [m.to_json() for m in self.stats.messages],
             "wall_s": round(wall, 4),
         }

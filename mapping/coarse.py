@@ -9,6 +9,7 @@ the motion never steps; the release itself is never delayed.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -41,22 +42,26 @@ class CoarseConfig:
     """
 
     speed_m_s: float = 0.5
-    accel_m_s2: float = 2.0
-    decel_m_s2: float = 2.0
+    accel_m_s2: float = 1.5
+    decel_m_s2: float = 1.5
     frame: TwistFrame = "base"
     directions: dict[str, tuple[float, float, float]] = field(
         default_factory=lambda: dict(DEFAULT_DIRECTIONS)
     )
 
-    def stopping_distance_m(self) -> float:
-        return self.speed_m_s**2 / (2.0 * self.decel_m_s2)
-
 
 DEFAULT_MAPPING_PATH = Path(__file__).resolve().parent / "mapping.yaml"
 
 
-def load_coarse_config(path: str | Path | None = None) -> CoarseConfig:
+def load_coarse_config(
+    path: str | Path | None = None, commands: Iterable[str] | None = None
+) -> CoarseConfig:
     """The `coarse` section of a mapping YAML (the shipped default when `path` is None).
+
+    Args:
+        path: the YAML file.
+        commands: the command names the gesture table can engage; when given, every one
+            needs a direction and no other name may have one.
 
     Raises:
         ConfigError: naming the file, line and key of the first problem.
@@ -85,6 +90,17 @@ def load_coarse_config(path: str | Path | None = None) -> CoarseConfig:
             if not n > 0:
                 raise dv.error("must not be the zero vector")
             directions[str(name)] = (float(v[0] / n), float(v[1] / n), float(v[2] / n))
+    if commands is not None:
+        wanted = list(commands)
+        for name in directions if dirs_v.value is not None else ():
+            if name not in wanted:
+                raise dirs_v.key(name).error(
+                    f"'{name}' is not a command of the gesture table; valid: {', '.join(wanted)}"
+                )
+        missing = [c for c in wanted if c not in directions]
+        if missing:
+            where = dirs_v if dirs_v.value is not None else sec
+            raise where.error(f"no direction for {', '.join(missing)}")
     return CoarseConfig(speed, accel, decel, frame, directions)  # type: ignore[arg-type]
 
 
@@ -97,13 +113,15 @@ class CoarseMapper:
         self.velocity_m_s: npt.NDArray[np.float64] = np.zeros(3)
         self._at_rest = True
 
+    @property
+    def at_rest(self) -> bool:
+        """No velocity is being asked for."""
+        return self._at_rest
+
     def reset(self) -> None:
         """Forget the ramp: the next twist starts from rest (after an emergency stop)."""
         self.velocity_m_s = np.zeros(3)
         self._at_rest = True
-
-    def handles(self, command: str) -> bool:
-        return command in self._dirs
 
     def update(self, command: str | None, dt_s: float) -> TipTwist:
         """The twist to send now, `dt_s` after the previous update.

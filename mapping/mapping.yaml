@@ -5,8 +5,8 @@ coarse:
   # Ramps: up at accel, down at decel once the command releases. The Panda's joint 2
   # (7.5 rad/s²) caps the tip near 2.2 m/s² around home, so both are 2 m/s²: a stop from
   # full speed takes 0.25 s and 62 mm.
-  accel_m_s2: 2.0
-  decel_m_s2: 2.0
+  accel_m_s2: 1.5
+  decel_m_s2: 1.5
   frame: base
   directions:
     forward:  [1, 0, 0]

@@ -37,7 +37,8 @@ class PalmDirection(enum.StrEnum):
     NONE = "none"
 
 
-_AXES: dict[PalmDirection, tuple[float, float, float]] = {
+# The six device axes a palm can face, as unit vectors.
+PALM_AXES: dict[PalmDirection, tuple[float, float, float]] = {
     PalmDirection.DOWN: (0.0, -1.0, 0.0),
     PalmDirection.UP: (0.0, 1.0, 0.0),
     PalmDirection.LEFT: (-1.0, 0.0, 0.0),
@@ -45,7 +46,7 @@ _AXES: dict[PalmDirection, tuple[float, float, float]] = {
     PalmDirection.TOWARD: (0.0, 0.0, 1.0),
     PalmDirection.AWAY: (0.0, 0.0, -1.0),
 }
-_AXIS_NAMES = list(_AXES)
+_AXIS_NAMES = list(PALM_AXES)
 
 # Aliases a table may use for a hand-relative facing; "inward" for the right hand is the
 # palm toward the body's midline, i.e. facing -x.
@@ -67,7 +68,7 @@ def palm_direction(normal: npt.NDArray[np.float64], min_similarity: float) -> Pa
     norm = math.sqrt(x * x + y * y + z * z)
     if not norm > 0.0:
         return PalmDirection.NONE
-    sims = (-y, y, -x, x, z, -z)  # in the order of _AXES
+    sims = (-y, y, -x, x, z, -z)  # in the order of PALM_AXES
     best = max(range(6), key=sims.__getitem__)
     return _AXIS_NAMES[best] if sims[best] >= min_similarity * norm else PalmDirection.NONE
 
@@ -220,7 +221,7 @@ class GestureDecoder:
 
     def __init__(self, table: GestureTable) -> None:
         self.table = table
-        # Rules grouped by their hand, so each hand's state is computed once per frame.
+        # Each hand's state is computed once per frame, then matched against every rule.
         self._rules = list(table.commands.items())
 
     def hand_state(self, hand: Hand) -> HandState:

@@ -81,7 +81,7 @@ def test_export_mjcf_loads_in_plain_mujoco(capsys, tmp_path):
     "content, needle",
     [
         (None, "no such file"),
-        ("", "line 1"),
+        ("", ":1: field 'format'"),
         ("this is not json\n", ":1"),
         ('{"format": "csv", "version": 1}\n', "format"),
         ('{"format": "hand-frames", "version": 9, "units": "mm", "source": "x"}\n', "version"),

@@ -1,0 +1,57 @@
+"""The input side of a session: frames -> candidate command -> debounced events.
+
+Shared by the full session (`console.session`) and by `contactless decode`, so both put
+frames on the same clock and release on timeouts at the same instants.
+"""
+
+from __future__ import annotations
+
+from console.commands import Reason, Source
+from console.decode.gestures import Candidate, GestureDecoder, GestureTable
+from console.machines import DebouncedMachine, Event
+from inputs.frames import Frame
+
+
+class FrontEnd:
+    """Decoder and debounced machine on the frames' own clock.
+
+    Time is seconds since the first timestamped frame; a frame without a usable
+    timestamp (a rejected line) happens at the time of the last one.
+
+    Args:
+        table: the gesture table.
+        required_frames: N consecutive matching frames to engage.
+        timeout_s: release when frames stop for longer than this [s].
+    """
+
+    def __init__(self, table: GestureTable, required_frames: int, timeout_s: float) -> None:
+        self.decoder = GestureDecoder(table)
+        self.machine = DebouncedMachine(table.commands, Source.GESTURE, required_frames, timeout_s)
+        self.t0_us: int | None = None
+        self.t_s = 0.0
+
+    def clock(self, frame: Frame) -> float:
+        """The session time of `frame` [s] (never earlier than the previous frame's)."""
+        ts = frame.timestamp_us
+        if ts is not None:
+            if self.t0_us is None:
+                self.t0_us = ts
+            t = (ts - self.t0_us) * 1e-6
+            if t > self.t_s:
+                self.t_s = t
+        return self.t_s
+
+    def timeout_before(self, t_s: float) -> float | None:
+        """The deadline of a timeout that fires before a frame at `t_s`, if one does."""
+        deadline = self.machine.deadline_s()
+        return deadline if deadline is not None and t_s > deadline else None
+
+    def release_on_timeout(self, t_s: float) -> list[Event]:
+        return self.machine.check_timeout(t_s)
+
+    def feed(self, frame: Frame, forced: Reason | None = None) -> tuple[Candidate, list[Event]]:
+        """Decode one frame (or, with `forced`, count it as matching nothing for that
+        reason) and run it through the machine."""
+        cand = Candidate(None, forced) if forced is not None else self.decoder.decode(frame)
+        frame_id = frame.frame_id if frame.frame_id is not None else -1
+        return cand, self.machine.update(cand.command, cand.reason, frame_id, self.t_s)
