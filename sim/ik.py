@@ -1,23 +1,23 @@
 """Differential IK for the needle tip: a hand-written damped-least-squares step.
 
-Why hand-written and not mink, measured with `compare_ik_backends()` on this model
-(2-core development VM, mujoco 4.0.1, mink 1.3.0 with daqp, n = 2000; the VM is
-shared, figures vary by ~30 %):
+Why hand-written and not mink, measured with `compare_ik_backends()` (`python -m
+sim.bench`) on this model (2-core development VM, mujoco 4.0.1, mink 1.3.0 with daqp,
+n = 2000; the VM is shared, figures vary by ~20 %):
 
-    bare mj_step                  4.2 us
-    ours, one DLS step           29 us   (mj_kinematics + mj_comPos + mj_jacSite + solve;
+    bare mj_step                  4.4 us
+    ours, one DLS step           21 us   (mj_kinematics + mj_comPos + mj_jacSite + solve,
+                                          6x6 eigen-decomposition by LAPACK dsyevd;
                                           converges to 0.1 mm in 2 iterations)
-    mink, one solve_ik (daqp)    97 us   (FrameTask + configuration and velocity
+    mink, one solve_ik (daqp)    89 us   (FrameTask + configuration and velocity
                                           limits; 9 iterations, velocity-limited)
 
-mink is ~3.4x our step, not the order of magnitude expected, but at the chosen
-100 Hz control rate its solve alone would cost ~9.7 ms per simulated second, 2.3x
-a bare 1 kHz physics loop by itself, which breaks the 3x budget for the whole
-pipeline (ours: ~2.3-2.9x in total). The DLS step also hands us sigma_min for the
-singularity stop for free, and keeps the dependency optional. Limits are handled in
-`sim.robot` after the step (uniform speed scaling, per-tick acceleration limit,
-position-limit braking), which the QP would otherwise do. mink stays an optional
-dependency (``pip install mink``) used only by `compare_ik_backends`.
+mink is ~4x our step. At the 50 Hz control rate its solve alone would cost ~4.5 ms per
+simulated second, about a bare 1 kHz physics loop by itself, which leaves nothing of the
+3x budget for reading and decoding frames. The DLS step also hands us sigma_min for the
+singularity stop for free. Limits are handled in `sim.robot` after the step (uniform
+speed scaling, per-tick acceleration limit, position-limit braking), which the QP would
+otherwise do. mink stays an optional dependency (``pip install mink``, in the test
+extras) used only by `compare_ik_backends`.
 """
 
 from __future__ import annotations

@@ -48,23 +48,22 @@ from sim.plan import NavigationPlan
 from sim.scene import FLANGE_TO_TIP_M, JOINT_NAMES, TIP_SITE, build_scene_xml
 from sim.yamlio import YamlDoc
 
-# Control (IK) rate, chosen by measurement (`python -m sim.bench`; 2-core VM, bare
-# mj_step 4.0-4.2 us so a bare 1 kHz loop costs ~4.1 ms per simulated second).
+# Control (IK) rate, chosen by measurement (`python -m sim.bench`, 2-core VM, with the
+# per-tick command ramps of `_apply`; bare mj_step 4-5 us, figures vary by ~20 %).
 # Cost: 2 s driven by a 60 Hz twist stream. Deviation: straight move at 0.5 m/s
 # along (1, 1, -1)/sqrt(3) for 0.3 s, tip sampled every physics step.
 #   rate [Hz]  cost [ms/sim s]  x bare   max line dev [mm]  max axis dev [deg]
-#     1000         70-75         17.8        0.227              0.035
-#      500         41-43         10.4        0.239              0.035
-#      250         24             5.7        0.264              0.036
-#      200         20             4.7        0.277              0.037
-#      125         14.5           3.5        0.314              0.039
-#      100         12.1           2.3-2.9    0.343              0.040
-#       50          8.7           2.1        0.461              0.051
-# The whole replay (reading and decoding 60 frames/s included) must stay within 3x a bare
-# mj_step loop: on the default session 100 Hz measured 3.3x, 50 Hz 2.9x, for 0.12 mm more
+#     1000         84            15.5        0.141              0.026
+#      500         52             9.6        0.148              0.027
+#      250         24.5           4.5        0.155              0.029
+#      200         20.3           3.7        0.160              0.030
+#      125         15.6           2.9        0.175              0.033
+#      100         14.3           2.6        0.187              0.035
+#       50         11.4           2.1        0.326              0.046
+# The whole replay (reading and decoding 60 frames/s on top) must stay within 3x a bare
+# mj_step loop: on the default session 100 Hz measured 3.3x, 50 Hz 2.8x, for 0.14 mm more
 # path deviation. So 50 Hz: a 60 Hz frame sees 0-1 ticks, and a new command takes effect
-# within 20 ms. (The table predates the command ramps of `_apply`; `python -m sim.bench`
-# measures it again.)
+# within 20 ms.
 DEFAULT_CONTROL_RATE_HZ = 50.0
 
 # A robot holding still within these of its reference, with no twist asked, holds on its

@@ -1,0 +1,1 @@
+"""Fake drivers for tests, registered like real ones; shipped code never imports them."""
