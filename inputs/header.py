@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 from inputs.errors import InputError
 
@@ -23,9 +23,18 @@ def read_header_line(path: Path) -> bytes:
     Raises:
         InputError: the file is missing, a folder or unreadable (naming `path`).
     """
+    with open_session_file(path) as f:
+        return f.readline(MAX_HEADER_BYTES)
+
+
+def open_session_file(path: str | Path) -> IO[bytes]:
+    """Open a recorded session for reading (binary), or say plainly why it cannot be.
+
+    Raises:
+        InputError: no such file, a folder, or unreadable (naming the path).
+    """
     try:
-        with open(path, "rb") as f:
-            return f.readline(MAX_HEADER_BYTES)
+        return open(path, "rb")  # noqa: SIM115 - the caller closes it
     except FileNotFoundError:
         raise InputError("no such file", path=path) from None
     except IsADirectoryError:

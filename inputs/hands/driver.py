@@ -21,7 +21,7 @@ import numpy as np
 from inputs.driver import Driver
 from inputs.errors import InputError
 from inputs.frames import Frame, Hand, HandFrame, RejectedFrame, SessionHeader
-from inputs.header import MAX_HEADER_BYTES, decode_header
+from inputs.header import MAX_HEADER_BYTES, decode_header, open_session_file
 from inputs.registry import DriverEntry, register
 
 FORMAT = "hand-frames"
@@ -654,14 +654,7 @@ class HandFileDriver(Driver):
         if self._file is not None:
             return
         path = self.config.path
-        try:
-            f = open(path, "rb")  # noqa: SIM115 - closed in close()
-        except FileNotFoundError:
-            raise InputError("no such file", path=path) from None
-        except IsADirectoryError:
-            raise InputError("is a folder, not a session file", path=path) from None
-        except OSError as e:
-            raise InputError(f"cannot be read: {e.strerror}", path=path) from None
+        f = open_session_file(path)  # closed in close()
         try:
             self.header = parse_header(f.readline(MAX_HEADER_BYTES), path)
         except BaseException:
