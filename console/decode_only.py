@@ -1,7 +1,8 @@
 """`contactless decode`: driver -> gesture decoder -> debounced machine -> events, no robot.
 
 The events are those of the input side alone; a replay adds the releases the robot causes
-(a command it cannot follow).
+(a command it cannot follow) and, at the end of a recording, the release of what is
+still engaged (reason "end").
 """
 
 from __future__ import annotations

@@ -233,6 +233,8 @@ class Player:
                     self._reanchor(session.t_s, now)
                     return n
                 if not session.step():
+                    # the end of the recording: release, let the robot come to rest
+                    session.finish()
                     self._reanchor(session.t_s, now)
                     self._playing = False
                     return n

@@ -30,6 +30,7 @@ from sim.robot import NeedleHolder, RobotConfig
 
 # After the last frame the session lets the robot come to rest for at most this long [s].
 SETTLE_MAX_S = 3.0
+SETTLE_STEP_S = 0.01
 
 
 @dataclass(frozen=True)
@@ -166,7 +167,9 @@ class Session:
         self.last_candidate: Candidate | None = None
         self.estopped = False
         self.ended = False
-        self.ended_cleanly = False
+        self._summary: dict[str, Any] | None = None
+        self.settled = False
+        self.settle_s = 0.0
         self._last_status = RobotStatus.OK
         self._frames: Iterator[Frame] | None = None
         self._wall_start: float | None = None
@@ -214,7 +217,7 @@ class Session:
                 self.stats.stops.append(Stop(t_s, "not_reachable", msg))
                 self._emit(self.machine.force_release(Reason.NOT_REACHABLE, t_s))
                 self.mapper.reset()
-                self.robot.command(HOLD)
+                self.robot.command(HOLD)  # the robot brakes to rest, then holds
                 self._last_status = self.robot.status
 
     def process(self, frame: Frame) -> list[Event]:
@@ -277,25 +280,36 @@ class Session:
 
     def finish(self) -> dict[str, Any]:
         """End the session: release what is engaged, let the robot come to rest (at most
-        `SETTLE_MAX_S` of simulated time past the last frame), summarise."""
-        if not self.ended_cleanly:
-            self.ended_cleanly = True
-            self._emit(self.machine.end(self.t_s))
-            t, dt = self.robot.t_s, 0.01
-            t_end = t + SETTLE_MAX_S
-            while t < t_end and not (self.mapper.at_rest and self.robot.at_rest):
-                self.robot.command(self.mapper.update(None, dt))
-                t += dt
-                self.robot.step_to(t)
-        summary = self.summary()
+        `SETTLE_MAX_S` of simulated time past the last frame, observers watching), and
+        summarise. A second call returns the same summary."""
+        if self._summary is not None:
+            return self._summary
+        last_frame_t_s = self.t_s
+        self._emit(self.machine.end(self.t_s))
+        self.last_frame = None
+        self.last_candidate = None
+        t, dt = self.robot.t_s, SETTLE_STEP_S
+        t_end = t + SETTLE_MAX_S
+        while t < t_end and not (self.mapper.at_rest and self.robot.at_rest):
+            self.robot.command(self.mapper.update(None, dt))
+            t += dt
+            self._advance_robot(t)
+            self.t_s = t
+            for o in self.observers:
+                o.on_frame(self)
+        self.settled = self.mapper.at_rest and self.robot.at_rest
+        self.settle_s = t - last_frame_t_s if t > last_frame_t_s else 0.0
+        self.t_s = last_frame_t_s
+        self._summary = self.summary()
         for o in self.observers:
-            o.on_end(self, summary)
-        return summary
+            o.on_end(self, self._summary)
+        return self._summary
 
     # -- operator actions ---------------------------------------------------------------
 
     def emergency_stop(self) -> None:
-        """Halt the robot at once; nothing engages until `clear_emergency_stop`."""
+        """Stop the robot now (it brakes at once, within its limits); nothing engages
+        until `clear_emergency_stop`."""
         self.estopped = True
         self.robot.emergency_stop()
         self.mapper.reset()
@@ -350,6 +364,8 @@ class Session:
             "max_joint_speed_ratio": round(float(self.robot.max_joint_speed_ratio), 6),
             "tip_pos_base_m": [round(float(x), 6) for x in state.tip_pos_base_m],
             "robot_status": state.status.value,
+            "settled": self.settled,
+            "settle_s": round(self.settle_s, 3),
             "stops": [x.to_json() for x in self.stats.stops],
             "messages": [m.to_json() for m in self.stats.messages],
             "wall_s": round(wall, 4),

@@ -2,9 +2,9 @@
 coarse:
   # Paper 2.5.3: gestures move the tip at 0.5 m/s in the robot base frame.
   speed_m_s: 0.5
-  # Ramps: up at accel, down at decel once the command releases. The Panda's joint 2
-  # (7.5 rad/s²) caps the tip near 2.2 m/s² around home, so both are 2 m/s²: a stop from
-  # full speed takes 0.25 s and 62 mm.
+  # Ramps: up at accel, down at decel once the command releases. The robot keeps its joints
+  # under 60 % of their acceleration limits, which allows about 1.5 m/s² at the tip over
+  # the workspace, so both are 1.5 m/s²: a stop from full speed takes 0.33 s and 83 mm.
   accel_m_s2: 1.5
   decel_m_s2: 1.5
   frame: base

@@ -144,6 +144,7 @@ class DlsIk:
         data: mujoco.MjData,
         twist_base: npt.NDArray[np.float64],
         jac: npt.NDArray[np.float64] | None = None,
+        nullspace: bool = True,
     ) -> npt.NDArray[np.float64]:
         """Joint velocities realising a tip twist, with home-posture null-space motion.
 
@@ -151,6 +152,8 @@ class DlsIk:
             data: state with current kinematics.
             twist_base: (6,) [v (m/s); w (rad/s)] of the site, base frame.
             jac: (6, nv) Jacobian from `jacobian(data)` if already computed.
+            nullspace: pull toward the home posture in the null space (off: no internal
+                motion, e.g. while holding still).
 
         Returns:
             (nv,) joint velocities [rad/s]. Also sets `sigma_min` (smallest singular
@@ -173,7 +176,7 @@ class DlsIk:
         else:
             lam2 = 0.0
         inv = 1.0 / (S2 + lam2) if lam2 > 0.0 else 1.0 / np.maximum(S2, 1e-12)
-        if p.nullspace_gain_1_s > 0.0:
+        if nullspace and p.nullspace_gain_1_s > 0.0:
             dq0 = p.nullspace_gain_1_s * (self.q_home_rad - data.qpos[: self.model.nv])
             # dq = J+ v + (I - J+ J) dq0 = dq0 + J+ (v - J dq0)
             return dq0 + J.T @ (U @ (inv * (U.T @ (twist_base - J @ dq0))))

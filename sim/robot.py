@@ -72,10 +72,13 @@ DEFAULT_CONTROL_RATE_HZ = 50.0
 IDLE_POS_ERR_M = 5e-5
 IDLE_ROT_ERR_DEG = 1e-2
 IDLE_JOINT_SPEED_RAD_S = 2e-3
+# After a stop, a new command starts once the joints are this slow [rad/s].
+RESYNC_JOINT_SPEED_RAD_S = 1e-2
 
-# Pieces in which the position servo's command ramps over one control tick (see
-# `NeedleHolder._apply`); with the velocity servo's filter this keeps joint accelerations
-# within ddq_max at 50 Hz control (measured: a 5x excess with plain steps).
+# Pieces in which both servos' command ramps over one control tick (see
+# `NeedleHolder._apply`). Peak joint acceleration over ddq_max at 50 Hz control, measured
+# at every physics step on a 0.5 m/s move and stop: plain steps 4.4 (and 47 for a halt),
+# 4 pieces 1.02, 5 pieces 0.91, 10 pieces 0.71 (with the 0.6 acceleration budget).
 SUBSTEPS = 10
 
 
@@ -111,10 +114,11 @@ class RobotConfig:
     joint_limit_margin_rad: float = 0.05
     cart_lin_vel_max_m_s: float = CART_LIN_VEL_MAX_M_S
     cart_ang_vel_max_rad_s: float = CART_ANG_VEL_MAX_RAD_S
-    # The Panda's Cartesian spec (13 m/s^2, 25 rad/s^2) is the upper bound, but joint 2
-    # (ddq_max 7.5 rad/s^2) caps the tip at about 2.2 m/s^2 near home; a reachable
-    # default keeps the velocity ramps symmetric (a commanded move lands where the
-    # integrated twist says) instead of being time-scaled by the joint limits.
+    # The Panda's Cartesian spec (13 m/s^2, 25 rad/s^2) is the upper bound, but with the
+    # joints kept under 60 % of ddq_max (joint 2: 4.5 rad/s^2) the tip manages about
+    # 1.5 m/s^2 over most of the workspace (less stretched upward); a reachable default
+    # keeps the velocity ramps symmetric (a commanded move lands where the integrated
+    # twist says) instead of being time-scaled by the joint limits.
     cart_lin_acc_max_m_s2: float = 1.5
     cart_ang_acc_max_rad_s2: float = 8.0
     pos_gain_1_s: float = 30.0
@@ -342,13 +346,15 @@ class NeedleHolder:
         self._twist_ang = np.array(twist.angular_rad_s, dtype=np.float64)
 
     def emergency_stop(self) -> None:
-        """Halt now: zero commanded joint velocity from this instant, latched (ESTOP)."""
+        """Stop now, braking at the joint deceleration limits from this instant; latched
+        (ESTOP) until `clear_estop`."""
         self._status = RobotStatus.ESTOP
         self._message = "emergency stop"
         self._halt()
 
     def clear_estop(self) -> None:
-        """Release the e-stop; the robot holds where it is until the next command."""
+        """Release the e-stop. The robot finishes braking and holds where it comes to rest
+        until the next command."""
         if self._status is RobotStatus.ESTOP:
             self._status = RobotStatus.OK
             self._message = ""
@@ -356,16 +362,32 @@ class NeedleHolder:
             self._resync_pending = True
 
     def _halt(self) -> None:
-        """Start a stop now: the joint velocities stop changing at once, and from the next
-        control tick (at most one tick, 20 ms at 50 Hz, away) they brake at the joint
-        deceleration limits (see `_brake_tick`)."""
+        """Start a stop now: from this instant the joint velocities ramp down at the joint
+        deceleration limits, for the rest of the current tick and then at every tick
+        (see `_brake_tick`)."""
         self._idle = False
         self._v_applied[:] = 0.0
         u_now = self.data.ctrl[0::2].copy()
+        pieces = len(self._sub_frac)
+        phase = self._steps % self._k
+        current = phase // self._sub_len  # the piece of this tick now running
+        boundaries_left = pieces - 1 - current
         self._u_from = u_now
-        self._dq_cmd = u_now
-        self._ctrl_rows[:] = np.repeat(u_now, 2)
-        self.data.ctrl[:] = self._ctrl_rows[0]
+        if phase == 0 or boundaries_left <= 0:
+            # at (or in the last piece before) a tick boundary: the coming tick brakes
+            self._dq_cmd = u_now
+            self._ctrl_rows[:] = np.repeat(u_now, 2)
+            self.data.ctrl[:] = self._ctrl_rows[0]
+            return
+        # brake over the boundaries left, with the budget of that part of a tick
+        over = float((np.abs(u_now) * self._inv_ddq_tick).max()) * pieces / boundaries_left
+        target = u_now * max(0.0, 1.0 - 1.0 / over) if over > 0.0 else u_now
+        frac = np.arange(1, boundaries_left + 1) / boundaries_left
+        self._ctrl_rows[current + 1 :] = np.repeat(
+            u_now + (target - u_now) * frac[:, None], 2, axis=1
+        )
+        self._ctrl_rows[: current + 1] = np.repeat(u_now, 2)
+        self._dq_cmd = target
 
     def _brake_tick(self) -> None:
         """Bring the joints to rest at the joint deceleration limits, along the current
@@ -377,15 +399,29 @@ class NeedleHolder:
         dq = self._dq_cmd
         over = float((np.abs(dq) * self._inv_ddq_tick).max())
         if over <= 0.05:
-            self._apply(np.zeros(N_JOINTS))
-            if not np.abs(self.data.qvel).max() >= IDLE_JOINT_SPEED_RAD_S:
-                self._idle = True  # at rest: hold on the servos (see step_to)
+            self._settle_to_rest()
             return
         # Full deceleration while far from rest, then halving per tick: the deceleration
         # fades out instead of ending in a step, which would make the servos rebound.
         self._apply(
             self._within_position_limits(dq * (1.0 - 1.0 / over) if over > 2.0 else dq * 0.5)
         )
+
+    def _settle_to_rest(self) -> None:
+        """Ramp the command to zero over this tick; once it is zero and the joints are
+        still, hold on the servos alone (see `step_to`): the command is exactly zero then,
+        so nothing creeps while no tick runs."""
+        if self._dq_cmd.any():
+            self._apply(np.zeros(N_JOINTS))
+            return
+        if (
+            float(np.abs(self.data.qvel).max()) < IDLE_JOINT_SPEED_RAD_S
+            and not self._resync_pending
+        ):
+            self._idle = True
+            self._u_from = self._dq_cmd
+            self._ctrl_rows[:] = 0.0
+            self.data.ctrl[:] = 0.0
 
     def _within_position_limits(self, dq: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """Brake joints near a position limit so the servo target stays inside the margins."""
@@ -433,6 +469,7 @@ class NeedleHolder:
                 # At rest and asked to hold: the servos hold the joints, so the physics
                 # runs in one call with no control ticks until the next command.
                 n = target - self._steps
+                d.ctrl[:] = 0.0
                 mujoco.mj_step(m, d, nstep=n)
                 self._steps += n
                 self._sample(self._ik.jacobian(d))
@@ -477,12 +514,18 @@ class NeedleHolder:
         if self._status is not RobotStatus.OK:
             self._brake_tick()
             return
-        p = d.site_xpos[self._site]
-        R = d.site_xmat[self._site].reshape(3, 3)
         if self._resync_pending:
-            self._p_ref, self._R_ref = p.copy(), R.copy()
+            # Restarting after a stop: first finish braking, then take the pose at rest
+            # as the new reference (a reference taken while moving opens a tracking error).
+            if self._dq_cmd.any() or float(np.abs(dq_act).max()) >= RESYNC_JOINT_SPEED_RAD_S:
+                self._brake_tick()
+                return
+            self._p_ref = d.site_xpos[self._site].copy()
+            self._R_ref = d.site_xmat[self._site].reshape(3, 3).copy()
             self._resync_pending = False
             self._sigma_prev = float("inf")
+        p = d.site_xpos[self._site]
+        R = d.site_xmat[self._site].reshape(3, 3)
 
         dt = self._tick_dt_s
         lin, ang = self._twist_lin, self._twist_ang
@@ -522,16 +565,18 @@ class NeedleHolder:
             and err_deg < IDLE_ROT_ERR_DEG
             and float(np.abs(dq_act).max()) < IDLE_JOINT_SPEED_RAD_S
         ):
-            # Settled on the reference with nothing asked: hold (see step_to).
-            self._idle = True
+            # Settled on the reference with nothing asked: hold (see step_to). The
+            # null-space pull toward the home posture stops here too.
             self._v_applied = va
-            self._apply(np.zeros(N_JOINTS))
+            self._settle_to_rest()
             return
 
         twist = np.empty(6)
         twist[:3] = _clamp_norm(va[:3] + c.pos_gain_1_s * e_p, c.cart_lin_vel_max_m_s)
         twist[3:] = _clamp_norm(va[3:] + c.rot_gain_1_s * e_r, c.cart_ang_vel_max_rad_s)
-        dq = self._ik.solve(d, twist, J)
+        # The posture is pulled toward home only while the tip moves: holding still means
+        # no internal motion either (near a singularity it would leak into the tip).
+        dq = self._ik.solve(d, twist, J, nullspace=not (self._twist.is_zero and not va.any()))
         sigma = self._ik.sigma_min
         moving = bool(va.any())
         # Near a singularity, motion that goes deeper stops, early enough that the stop

@@ -39,11 +39,6 @@ FLANGE_TO_TIP_M = HOLDER_LENGTH_M + NEEDLE_LENGTH_M  # 0.20 m
 SERVO_KP_NM_RAD = (4500.0, 4500.0, 3500.0, 3500.0, 2000.0, 2000.0, 2000.0)
 SERVO_KV_NMS_RAD = (300.0, 300.0, 200.0, 200.0, 80.0, 80.0, 60.0)
 ARMATURE_KG_M2 = (0.1, 0.1, 0.1, 0.1, 0.05, 0.05, 0.05)
-# Time constant of the velocity servo's command filter [s]: one default control tick
-# (50 Hz). Measured peak joint acceleration over ddq_max on a ramped 0.5 m/s move:
-# unfiltered 5.0, 5 ms 1.7, 10 ms 1.34, 20 ms 1.24 (the rest is removed by ramping the
-# position servo's command, see sim.robot.SUBSTEPS).
-VELOCITY_FILTER_TAU_S = 0.0
 
 JOINT_NAMES = tuple(f"joint{i + 1}" for i in range(N_JOINTS))
 FLANGE_SITE = "flange"
@@ -137,16 +132,9 @@ def _actuators_xml() -> str:
             f'actrange="{rng}" ctrlrange="{cr}"/>'
         )
         # ...plus velocity feed-forward/damping, so a constant velocity is tracked without
-        # lag, through a first-order filter so a new command never steps the torque.
+        # lag. The controller ramps both commands over each tick (sim.robot.SUBSTEPS).
         kv = _f(SERVO_KV_NMS_RAD[i])
-        if VELOCITY_FILTER_TAU_S > 0:
-            out.append(
-                f'<general name="{j}_vel" joint="{j}" dyntype="filterexact" '
-                f'dynprm="{_f(VELOCITY_FILTER_TAU_S)}" gainprm="{kv}" biastype="affine" '
-                f'biasprm="0 0 -{kv}" ctrlrange="{cr}" ctrllimited="true"/>'
-            )
-        else:
-            out.append(f'<velocity name="{j}_vel" joint="{j}" kv="{kv}" ctrlrange="{cr}"/>')
+        out.append(f'<velocity name="{j}_vel" joint="{j}" kv="{kv}" ctrlrange="{cr}"/>')
     return "\n".join(out)
 
 

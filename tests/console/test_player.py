@@ -35,6 +35,7 @@ class PacedSession:
         self.stats = _Stats()
         self.target = _Target("T1")
         self.driver = None
+        self.finished = 0
 
     def step(self) -> bool:
         if self.stats.frames >= self.n_frames:
@@ -43,6 +44,10 @@ class PacedSession:
         self.t_s = self.stats.frames * FRAME_DT_S
         self.stats.frames += 1
         return True
+
+    def finish(self) -> dict:
+        self.finished += 1
+        return {}
 
     def emergency_stop(self) -> None:
         self.estopped = True
@@ -200,6 +205,7 @@ def test_the_end_pauses_and_play_then_restarts() -> None:
         clock.advance(0.1)
         player.tick()
     assert player.session.ended and not player.is_playing
+    assert player.session.finished == 1  # the end released and settled, once
     player.play()
     assert player.is_playing and len(factory.made) == 2 and player.session.t_s == 0.0
 
