@@ -2,7 +2,17 @@
 
 from inputs.driver import Driver
 from inputs.errors import InputError, MissingPackage, UnknownInputKind
-from inputs.frames import Bone, Finger, Frame, Hand, HandFrame, RejectedFrame, SessionHeader
+from inputs.frames import (
+    Bone,
+    Finger,
+    Frame,
+    Hand,
+    HandFrame,
+    MarkerFrame,
+    MarkerObservation,
+    RejectedFrame,
+    SessionHeader,
+)
 from inputs.registry import DriverEntry, create, for_file, kinds, register
 
 __all__ = [
@@ -14,6 +24,8 @@ __all__ = [
     "Hand",
     "HandFrame",
     "InputError",
+    "MarkerFrame",
+    "MarkerObservation",
     "MissingPackage",
     "RejectedFrame",
     "SessionHeader",

@@ -5,6 +5,11 @@ frames are frozen so no stage can change what an earlier stage saw.
 
 Coordinates of hand frames are the Leap Motion device frame: origin on the device,
 +x right, +y up, +z toward the operator.
+
+Marker poses are OpenCV's: the camera frame has its origin at the optical centre, +x
+right, +y down, +z away from the camera along the optical axis; the marker frame has its
+origin at the marker's centre, +x toward its right edge, +y toward its top edge, +z out of
+its printed face (so a marker facing the camera has +z toward the camera).
 """
 
 from __future__ import annotations
@@ -108,7 +113,71 @@ class RejectedFrame:
         return f"{where}: {self.reason}"
 
 
-Frame = HandFrame | RejectedFrame
+@dataclass(frozen=True, eq=False, slots=True)
+class MarkerObservation:
+    """One ArUco marker seen in one image, with both solutions of its planar pose.
+
+    A square seen by one camera has two poses that explain its corners (IPPE's two
+    solutions, mirror images about the line of sight). `rvec`/`tvec_m` is the one the
+    pose tracker chose (by continuity with the marker's previous accepted pose, see
+    `inputs.marker.pose.PoseTracker`); `rvec_alt`/`tvec_alt_m` is the other.
+
+    Attributes:
+        id: the marker's id in its dictionary.
+        corners_px: (4, 2) image corners [px] in the order top-left, top-right,
+            bottom-right, bottom-left of the marker's own image.
+        rvec: (3,) Rodrigues rotation [rad] taking marker-frame vectors to the camera frame.
+        tvec_m: (3,) marker centre in the camera frame [m].
+        reprojection_error_px: RMS reprojection error of the chosen solution [px].
+        rvec_alt: (3,) the other IPPE solution's rotation [rad].
+        tvec_alt_m: (3,) the other IPPE solution's translation [m].
+        reprojection_error_alt_px: its RMS reprojection error [px].
+        ambiguous: True when the pose cannot be trusted to say how the marker moved: the
+            two solutions fit about equally well and no earlier pose decides between them,
+            or the chosen solution jumped by more than the tracker's flip limit. A
+            decoder must not turn an ambiguous observation into a command.
+    """
+
+    id: int
+    corners_px: npt.NDArray[np.float64]
+    rvec: Vec3
+    tvec_m: Vec3
+    reprojection_error_px: float
+    rvec_alt: Vec3
+    tvec_alt_m: Vec3
+    reprojection_error_alt_px: float
+    ambiguous: bool = False
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class MarkerFrame:
+    """One camera image: the markers found in it (possibly none), at one time.
+
+    Attributes:
+        frame_id: index of the image in its source (0-based).
+        timestamp_us: time of the image [us] (video: frame index / fps; image folder:
+            index / the configured rate; live camera: a monotonic clock since opening).
+        markers: the markers seen, in ascending id order.
+        source: where the image came from (a file name, "camera:0"), for messages.
+        image_width_px: width of the image [px].
+        image_height_px: height of the image [px].
+    """
+
+    frame_id: int
+    timestamp_us: int
+    markers: tuple[MarkerObservation, ...]
+    source: str = ""
+    image_width_px: int = 0
+    image_height_px: int = 0
+
+    def marker(self, id_: int) -> MarkerObservation | None:
+        for m in self.markers:
+            if m.id == id_:
+                return m
+        return None
+
+
+Frame = HandFrame | MarkerFrame | RejectedFrame
 
 
 @dataclass(frozen=True, slots=True)

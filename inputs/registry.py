@@ -104,3 +104,4 @@ def _load_builtin() -> None:
         return
     _loaded = True
     import inputs.hands.driver  # noqa: F401  (registers "hands")
+    import inputs.marker.driver  # noqa: F401  (registers "marker")

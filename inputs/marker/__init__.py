@@ -1,0 +1,37 @@
+"""ArUco marker input: detection, planar pose with its ambiguity, a synthetic camera, a driver.
+
+`inputs.marker.driver` registers the input kind "marker".
+"""
+
+from inputs.marker.camera import CameraModel, load_camera, save_camera
+from inputs.marker.detect import MarkerDetector, dictionary_names, get_dictionary
+from inputs.marker.driver import MarkerDriver, MarkerSourceConfig
+from inputs.marker.pose import (
+    PoseSolution,
+    PoseTracker,
+    TrackedPose,
+    estimate_pose,
+    marker_object_points_m,
+    rotation_angle_deg,
+)
+from inputs.marker.render import RenderConfig, project_corners_px, render_marker
+
+__all__ = [
+    "CameraModel",
+    "MarkerDetector",
+    "MarkerDriver",
+    "MarkerSourceConfig",
+    "PoseSolution",
+    "PoseTracker",
+    "RenderConfig",
+    "TrackedPose",
+    "dictionary_names",
+    "estimate_pose",
+    "get_dictionary",
+    "load_camera",
+    "marker_object_points_m",
+    "project_corners_px",
+    "render_marker",
+    "rotation_angle_deg",
+    "save_camera",
+]
