@@ -104,6 +104,51 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("path", type=Path)
     e.add_argument("--plan", type=Path, help="navigation plan YAML (default: shipped)")
 
+    p = sub.add_parser(
+        "marker", help="write a printable ArUco marker (.png with its DPI, or A4 .pdf)"
+    )
+    p.add_argument("--id", type=int, required=True, help="marker id in the dictionary")
+    p.add_argument(
+        "--dictionary",
+        default="DICT_4X4_50",
+        help="predefined ArUco dictionary (default DICT_4X4_50)",
+    )
+    p.add_argument(
+        "--size-mm", type=float, required=True, help="printed side of the black square [mm]"
+    )
+    p.add_argument("--out", type=Path, required=True, help="marker.png or marker.pdf")
+    p.add_argument("--dpi", type=float, default=300.0, help="image resolution (default 300)")
+
+    p = sub.add_parser("calibrate", help="calibrate a camera from photos of a ChArUco board")
+    p.add_argument("images", nargs="+", type=Path, help="photos of the board")
+    p.add_argument(
+        "--charuco",
+        nargs=4,
+        required=True,
+        metavar=("SQUARES_X", "SQUARES_Y", "SQUARE_MM", "MARKER_MM"),
+        help="the board",
+    )
+    p.add_argument(
+        "--dictionary", default="DICT_4X4_50", help="the board's dictionary (default DICT_4X4_50)"
+    )
+    p.add_argument("--out", type=Path, required=True, help="calibration to write (OpenCV YAML)")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+
+    p = sub.add_parser("aruco-pose", help="pose of each ArUco marker in one image")
+    p.add_argument("image", type=Path, help="the photo")
+    p.add_argument(
+        "--camera", type=Path, required=True, help="calibration YAML (contactless calibrate)"
+    )
+    p.add_argument(
+        "--marker-length-mm", type=float, required=True, help="side of the black square [mm]"
+    )
+    p.add_argument(
+        "--dictionary",
+        default="DICT_4X4_50",
+        help="predefined ArUco dictionary (default DICT_4X4_50)",
+    )
+    p.add_argument("--json", action="store_true", help="print a JSON list")
+
     p = sub.add_parser("bench", help="measure replay speed and pipeline cost")
     p.add_argument("session", nargs="?", type=Path, help="session to replay (default: shipped)")
     p.add_argument("--repeat", type=int, default=3, help="runs per figure; the best is kept")
@@ -243,6 +288,16 @@ def cmd_synth(args: argparse.Namespace) -> int:
     return synth.run(args)
 
 
+def cmd_marker_tool(args: argparse.Namespace) -> int:
+    from console import marker_tools
+
+    return {
+        "marker": marker_tools.cmd_marker,
+        "calibrate": marker_tools.cmd_calibrate,
+        "aruco-pose": marker_tools.cmd_aruco_pose,
+    }[args.cmd](args)
+
+
 COMMANDS = {
     "serve": cmd_serve,
     "replay": cmd_replay,
@@ -250,6 +305,9 @@ COMMANDS = {
     "sim": cmd_sim,
     "bench": cmd_bench,
     "synth": cmd_synth,
+    "marker": cmd_marker_tool,
+    "calibrate": cmd_marker_tool,
+    "aruco-pose": cmd_marker_tool,
 }
 
 
