@@ -89,9 +89,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--port", type=int, default=8080, help="viewer port (without --headless)")
     _session_options(p)
 
-    p = sub.add_parser("decode", help="print the engage/release events of a session")
+    p = sub.add_parser(
+        "decode",
+        help="print the engage/release events of a session",
+        description="Print the engage/release events of a recorded session, an input "
+        "driver (--input KIND:ARG), or an ArUco marker in a video, an image folder or a "
+        "camera: decode VIDEO_OR_DIR --input marker --camera CALIB.yaml.",
+    )
     _input_options(p, required=False)
     p.add_argument("--json", action="store_true", help="one JSON object per event per line")
+    g = p.add_argument_group("marker input (--input marker, the positional argument its source)")
+    g.add_argument("--camera", type=Path, help="camera calibration (OpenCV FileStorage YAML)")
+    g.add_argument(
+        "--marker-length-mm",
+        type=float,
+        help="side of the marker's black square [mm] (default 50)",
+    )
+    g.add_argument(
+        "--marker-id", type=int, help="follow only this marker (default: the lowest id in view)"
+    )
+    g.add_argument("--marker-config", type=Path, help="marker decoder YAML (default: shipped)")
     _session_options(p)
 
     p = sub.add_parser("synth", help="make synthetic recorded sessions")
@@ -149,6 +166,22 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--json", action="store_true", help="print a JSON list")
 
+    p = sub.add_parser("measure", help="replay sessions and tabulate their errors per target")
+    p.add_argument(
+        "paths",
+        nargs="+",
+        type=Path,
+        metavar="PATH",
+        help="session files, or folders (every session found under them)",
+    )
+    p.add_argument(
+        "--format", choices=["md", "csv", "json"], default="md", help="table format (default: md)"
+    )
+    p.add_argument(
+        "--progress", action="store_true", help="progress bar on stderr even when not a terminal"
+    )
+    _session_options(p)
+
     p = sub.add_parser("bench", help="measure replay speed and pipeline cost")
     p.add_argument("session", nargs="?", type=Path, help="session to replay (default: shipped)")
     p.add_argument("--repeat", type=int, default=3, help="runs per figure; the best is kept")
@@ -174,14 +207,63 @@ def _session_config(args: argparse.Namespace):
     )
 
 
+_MARKER_USAGE = "decode VIDEO_OR_DIR_OR_CAMERA --input marker --camera CALIB.yaml"
+
+
+def _marker_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The marker driver's config fields set by --camera, --marker-length-mm, --marker-id."""
+    out: dict[str, Any] = {}
+    if getattr(args, "camera", None) is not None:
+        out["camera_path"] = args.camera
+    length_mm = getattr(args, "marker_length_mm", None)
+    if length_mm is not None:
+        if not 0.0 < length_mm < float("inf"):
+            raise ConsoleError(f"--marker-length-mm must be positive, not {length_mm}")
+        out["marker_length_m"] = length_mm * 1e-3
+    marker_id = getattr(args, "marker_id", None)
+    if marker_id is not None:
+        if marker_id < 0:
+            raise ConsoleError(f"--marker-id must be >= 0, not {marker_id}")
+        out["marker_id"] = marker_id
+    return out
+
+
 def _driver(args: argparse.Namespace):
     import inputs
     import recordings
 
+    overrides = _marker_overrides(args)
+    marker_only = overrides or getattr(args, "marker_config", None) is not None
+    if args.input and args.input.strip() == "marker":
+        # `--input marker`: the positional argument is the source (video, folder, camera).
+        from inputs.marker.driver import MarkerDriver, MarkerSourceConfig
+
+        if args.session is None:
+            raise ConsoleError(f"--input marker needs a source: {PROG} {_MARKER_USAGE}")
+        if "camera_path" not in overrides:
+            raise ConsoleError(
+                f"--input marker needs --camera CALIB.yaml (see `{PROG} calibrate`): "
+                f"{PROG} {_MARKER_USAGE}"
+            )
+        source = str(args.session)
+        return MarkerDriver(MarkerSourceConfig(source, **overrides)), f"marker:{source}"
     if args.input and args.session:
         raise ConsoleError("give either a session file or --input, not both")
     if args.input:
-        return inputs.create(args.input), args.input
+        driver = inputs.create(args.input)
+        if marker_only and driver.kind != "marker":
+            raise ConsoleError(
+                "--camera, --marker-length-mm, --marker-id and --marker-config are for "
+                f"marker input only: {PROG} {_MARKER_USAGE}"
+            )
+        if overrides:
+            driver = inputs.create(args.input, **overrides)
+        return driver, args.input
+    if marker_only:
+        raise ConsoleError(
+            "--camera, --marker-length-mm, --marker-id and --marker-config need --input "
+            f"marker: {PROG} {_MARKER_USAGE}"
+        )
     path = args.session or recordings.DEFAULT_SESSION
     return inputs.for_file(path), Path(path).stem
 
@@ -241,7 +323,16 @@ def cmd_decode(args: argparse.Namespace) -> int:
 
     driver, _ = _driver(args)
     config = _session_config(args)
-    for event in decode_events(driver, config):
+    marker_config = None
+    if driver.kind == "marker":
+        import dataclasses
+
+        from console.decode.marker import load_marker_config
+
+        marker_config = load_marker_config(args.marker_config)
+        if args.marker_id is not None:
+            marker_config = dataclasses.replace(marker_config, marker_id=args.marker_id)
+    for event in decode_events(driver, config, marker_config):
         if args.json:
             print(json.dumps(event.to_json()), flush=False)
         else:
@@ -288,6 +379,12 @@ def cmd_synth(args: argparse.Namespace) -> int:
     return synth.run(args)
 
 
+def cmd_measure(args: argparse.Namespace) -> int:
+    from console.measure import run_measure
+
+    return run_measure(args)
+
+
 def cmd_marker_tool(args: argparse.Namespace) -> int:
     from console import marker_tools
 
@@ -305,6 +402,7 @@ COMMANDS = {
     "sim": cmd_sim,
     "bench": cmd_bench,
     "synth": cmd_synth,
+    "measure": cmd_measure,
     "marker": cmd_marker_tool,
     "calibrate": cmd_marker_tool,
     "aruco-pose": cmd_marker_tool,

@@ -16,8 +16,31 @@ class Command(enum.StrEnum):
     RIGHT = "right"
 
 
+class FineCommand(enum.StrEnum):
+    """Fine marker commands (paper 2.4.3, 2.5.1, eqs. 6-8): one flag of the status byte.
+
+    Translations are along the camera axes (x right, y down, z away from the camera);
+    rotations are about the marker's own neutral axes (pitch: x, yaw: y, roll: z, the
+    marker normal). Values are the names used in YAML and JSON.
+    """
+
+    X_POS = "x+"
+    X_NEG = "x-"
+    Y_POS = "y+"
+    Y_NEG = "y-"
+    Z_POS = "z+"
+    Z_NEG = "z-"
+    PITCH_POS = "pitch+"
+    PITCH_NEG = "pitch-"
+    ROLL_POS = "roll+"
+    ROLL_NEG = "roll-"
+    YAW_POS = "yaw+"
+    YAW_NEG = "yaw-"
+
+
 class Source(enum.StrEnum):
     GESTURE = "gesture"
+    MARKER = "marker"
 
 
 class EventKind(enum.StrEnum):
@@ -37,3 +60,8 @@ class Reason(enum.StrEnum):
     ESTOP = "estop"
     NOT_REACHABLE = "not_reachable"
     END = "end"
+    MARKER_LOST = "marker_lost"
+    # Two or more status flags at once, or a pose the tracker could not trust (a flip).
+    AMBIGUOUS = "ambiguous"
+    # No neutral marker pose captured yet: nothing to measure a move against.
+    NEUTRAL = "no_neutral"

@@ -1,32 +1,29 @@
 """The input side of a session: frames -> candidate command -> debounced events.
 
 Shared by the full session (`console.session`) and by `contactless decode`, so both put
-frames on the same clock and release on timeouts at the same instants.
+frames on the same clock and release on timeouts at the same instants. `FrontEnd` serves
+the hands (gesture decoder, a machine over the gesture table's commands); `MarkerFrontEnd`
+the ArUco marker (marker decoder, a machine over the fine commands). Both debounce the
+same way (paper 2.5.2).
 """
 
 from __future__ import annotations
 
-from console.commands import Reason, Source
+from typing import cast
+
+from console.commands import Command, FineCommand, Reason, Source
 from console.decode.gestures import Candidate, GestureDecoder, GestureTable
+from console.decode.marker import MarkerCandidate, MarkerConfig, MarkerDecoder
 from console.machines import DebouncedMachine, Event
 from inputs.frames import Frame
 
 
-class FrontEnd:
-    """Decoder and debounced machine on the frames' own clock.
+class _Clocked:
+    """The frames' own clock and the machine's timeout, common to every front end."""
 
-    Time is seconds since the first timestamped frame; a frame without a usable
-    timestamp (a rejected line) happens at the time of the last one.
+    machine: DebouncedMachine
 
-    Args:
-        table: the gesture table.
-        required_frames: N consecutive matching frames to engage.
-        timeout_s: release when frames stop for longer than this [s].
-    """
-
-    def __init__(self, table: GestureTable, required_frames: int, timeout_s: float) -> None:
-        self.decoder = GestureDecoder(table)
-        self.machine = DebouncedMachine(table.commands, Source.GESTURE, required_frames, timeout_s)
+    def __init__(self) -> None:
         self.t0_us: int | None = None
         self.t_s = 0.0
 
@@ -49,9 +46,64 @@ class FrontEnd:
     def release_on_timeout(self, t_s: float) -> list[Event]:
         return self.machine.check_timeout(t_s)
 
+    @staticmethod
+    def _frame_id(frame: Frame) -> int:
+        return frame.frame_id if frame.frame_id is not None else -1
+
+
+class FrontEnd(_Clocked):
+    """Gesture decoder and debounced machine on the frames' own clock.
+
+    Time is seconds since the first timestamped frame; a frame without a usable
+    timestamp (a rejected line) happens at the time of the last one.
+
+    Args:
+        table: the gesture table.
+        required_frames: N consecutive matching frames to engage.
+        timeout_s: release when frames stop for longer than this [s].
+    """
+
+    def __init__(self, table: GestureTable, required_frames: int, timeout_s: float) -> None:
+        super().__init__()
+        self.decoder = GestureDecoder(table)
+        self.machine = DebouncedMachine(table.commands, Source.GESTURE, required_frames, timeout_s)
+
     def feed(self, frame: Frame, forced: Reason | None = None) -> tuple[Candidate, list[Event]]:
         """Decode one frame (or, with `forced`, count it as matching nothing for that
         reason) and run it through the machine."""
         cand = Candidate(None, forced) if forced is not None else self.decoder.decode(frame)
-        frame_id = frame.frame_id if frame.frame_id is not None else -1
-        return cand, self.machine.update(cand.command, cand.reason, frame_id, self.t_s)
+        return cand, self.machine.update(cand.command, cand.reason, self._frame_id(frame), self.t_s)
+
+
+class MarkerFrontEnd(_Clocked):
+    """Marker decoder and debounced machine (source "marker") on the frames' own clock.
+
+    The same clock, debounce and releases as `FrontEnd`; events carry a `FineCommand`.
+
+    Args:
+        config: the marker decoder configuration.
+        required_frames: N consecutive matching frames to engage.
+        timeout_s: release when frames stop for longer than this [s].
+    """
+
+    def __init__(self, config: MarkerConfig, required_frames: int, timeout_s: float) -> None:
+        super().__init__()
+        self.decoder = MarkerDecoder(config)
+        # The machine is vocabulary-agnostic; its annotations name the gesture commands.
+        self.machine = DebouncedMachine(
+            cast("list[Command]", list(FineCommand)), Source.MARKER, required_frames, timeout_s
+        )
+
+    def recapture_neutral(self) -> None:
+        """Capture the neutral pose again (from the GUI); an engaged command releases on
+        the next frame (reason no_neutral)."""
+        self.decoder.recapture_neutral()
+
+    def feed(
+        self, frame: Frame, forced: Reason | None = None
+    ) -> tuple[MarkerCandidate, list[Event]]:
+        """Decode one frame (or, with `forced`, count it as matching nothing for that
+        reason) and run it through the machine."""
+        cand = MarkerCandidate(None, forced) if forced is not None else self.decoder.decode(frame)
+        command = cast("Command | None", cand.command)
+        return cand, self.machine.update(command, cand.reason, self._frame_id(frame), self.t_s)
