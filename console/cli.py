@@ -65,6 +65,49 @@ def _add_synth_hands_parser(sub: Any) -> None:
     p.add_argument("--json", action="store_true", help="print what was made as JSON")
 
 
+def _add_synth_markers_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "markers",
+        help="ArUco marker videos or image folders with known poses",
+        description="Render a scripted ArUco marker through a synthetic camera. Writes OUT "
+        "(.mkv: FFV1 lossless, .avi: MJPG, no suffix: a folder of PNGs), OUT_camera.yaml "
+        "and OUT_truth.jsonl (the true pose of every frame).",
+    )
+    p.add_argument("--out", type=Path, required=True, help="video (.mkv, .avi) or folder to write")
+    p.add_argument(
+        "--script",
+        choices=["all-commands"],
+        default="all-commands",
+        help="the marker's motion (default all-commands: each of the 12 fine commands)",
+    )
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--rate-hz", type=float, default=30.0, help="frame rate (default 30)")
+    p.add_argument("--size", default="640x480", metavar="WxH", help="image size (default 640x480)")
+    p.add_argument("--hfov-deg", type=float, default=60.0, help="horizontal field of view [deg]")
+    p.add_argument("--marker-id", type=int, default=0, help="marker id (default 0)")
+    p.add_argument("--dictionary", default="DICT_4X4_50", help="ArUco dictionary")
+    p.add_argument(
+        "--marker-length-mm", type=float, default=50.0, help="side of the black square [mm]"
+    )
+    p.add_argument(
+        "--background", choices=["textured", "plain"], default="textured", help="behind the marker"
+    )
+    p.add_argument("--noise", type=float, default=2.0, help="sensor noise sd [grey levels]")
+    p.add_argument("--blur-px", type=float, default=0.6, help="Gaussian blur sigma [px]")
+    p.add_argument(
+        "--lighting-drift", type=float, default=0.08, help="slow gain drift amplitude (0.08: 8 %%)"
+    )
+    p.add_argument("--tremor-mm", type=float, default=0.3, help="hand tremor amplitude [mm]")
+    p.add_argument("--tremor-deg", type=float, default=0.2, help="rotational tremor [deg]")
+    p.add_argument(
+        "--lost-frames", type=float, default=0.0, help="probability the marker is occluded"
+    )
+    p.add_argument(
+        "--hold-s", type=float, default=1.5, help="all-commands: seconds each move is held"
+    )
+    p.add_argument("--json", action="store_true", help="print what was written as JSON")
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog=PROG,
@@ -114,6 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("synth", help="make synthetic recorded sessions")
     ssub = p.add_subparsers(dest="synth_kind", required=True, metavar="KIND")
     _add_synth_hands_parser(ssub)
+    _add_synth_markers_parser(ssub)
 
     p = sub.add_parser("sim", help="simulation utilities")
     simsub = p.add_subparsers(dest="sim_cmd", required=True, metavar="COMMAND")
@@ -182,11 +226,43 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _session_options(p)
 
-    p = sub.add_parser("bench", help="measure replay speed and pipeline cost")
-    p.add_argument("session", nargs="?", type=Path, help="session to replay (default: shipped)")
-    p.add_argument("--repeat", type=int, default=3, help="runs per figure; the best is kept")
+    p = sub.add_parser(
+        "bench",
+        help="measure replay speed and pipeline cost",
+        description="Replay a session headless against bare mj_step (bench [SESSION]), or "
+        "time the marker pipeline against bare ArUco detection on rendered frames "
+        "(bench marker; a session file named 'marker' is ./marker).",
+    )
+    p.add_argument(
+        "session",
+        nargs="?",
+        type=_bench_target,
+        metavar="SESSION|marker",
+        help="session to replay (default: shipped), or the word marker",
+    )
+    p.add_argument(
+        "--repeat",
+        type=int,
+        default=None,
+        help="runs per figure; the best is kept (default 3; marker: 5)",
+    )
+    p.add_argument(
+        "--frames",
+        type=int,
+        default=None,
+        help="marker: rendered frames per resolution (default 120)",
+    )
     p.add_argument("--json", action="store_true")
     return ap
+
+
+# `bench marker` is the marker benchmark, not a file; a session file named "marker" is
+# given as ./marker (compared as typed: pathlib would turn "./marker" into "marker").
+_BENCH_MARKER = "marker"
+
+
+def _bench_target(text: str) -> str | Path:
+    return _BENCH_MARKER if text == _BENCH_MARKER else Path(text)
 
 
 def _session_config(args: argparse.Namespace):
@@ -368,12 +444,26 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
+    if args.session == _BENCH_MARKER:
+        from console.bench import run_bench_marker
+
+        if args.frames is not None and args.frames < 1:
+            raise ConsoleError(f"--frames must be at least 1, not {args.frames}")
+        if args.repeat is not None and args.repeat < 1:
+            raise ConsoleError(f"--repeat must be at least 1, not {args.repeat}")
+        return run_bench_marker(args)
+    if args.frames is not None:
+        raise ConsoleError(f"--frames is for the marker benchmark: {PROG} bench marker --frames N")
     from console.bench import run_bench
 
     return run_bench(args)
 
 
 def cmd_synth(args: argparse.Namespace) -> int:
+    if args.synth_kind == "markers":
+        from console import synth_markers
+
+        return synth_markers.run(args)
     from console import synth
 
     return synth.run(args)
