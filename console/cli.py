@@ -29,6 +29,20 @@ def _session_options(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _marker_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("marker input (--input marker, the positional argument its source)")
+    g.add_argument("--camera", type=Path, help="camera calibration (OpenCV FileStorage YAML)")
+    g.add_argument(
+        "--marker-length-mm",
+        type=float,
+        help="side of the marker's black square [mm] (default 50)",
+    )
+    g.add_argument(
+        "--marker-id", type=int, help="follow only this marker (default: the lowest id in view)"
+    )
+    g.add_argument("--marker-config", type=Path, help="marker decoder YAML (default: shipped)")
+
+
 def _input_options(p: argparse.ArgumentParser, required: bool) -> None:
     p.add_argument(
         "session",
@@ -121,6 +135,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--port", type=int, default=8080, help="port (default 8080; next free if busy)")
     p.add_argument("--speed", type=float, default=1.0, help="replay speed factor (default 1)")
     p.add_argument("--paused", action="store_true", help="start paused")
+    _marker_options(p)
     _session_options(p)
 
     p = sub.add_parser("replay", help="run a session through the whole pipeline")
@@ -130,6 +145,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rrd", type=Path, help="also write a rerun recording to this .rrd file")
     p.add_argument("--host", default="127.0.0.1", help="viewer address (without --headless)")
     p.add_argument("--port", type=int, default=8080, help="viewer port (without --headless)")
+    _marker_options(p)
     _session_options(p)
 
     p = sub.add_parser(
@@ -141,17 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _input_options(p, required=False)
     p.add_argument("--json", action="store_true", help="one JSON object per event per line")
-    g = p.add_argument_group("marker input (--input marker, the positional argument its source)")
-    g.add_argument("--camera", type=Path, help="camera calibration (OpenCV FileStorage YAML)")
-    g.add_argument(
-        "--marker-length-mm",
-        type=float,
-        help="side of the marker's black square [mm] (default 50)",
-    )
-    g.add_argument(
-        "--marker-id", type=int, help="follow only this marker (default: the lowest id in view)"
-    )
-    g.add_argument("--marker-config", type=Path, help="marker decoder YAML (default: shipped)")
+    _marker_options(p)
     _session_options(p)
 
     p = sub.add_parser("synth", help="make synthetic recorded sessions")
@@ -280,6 +286,8 @@ def _session_config(args: argparse.Namespace):
         plan_path=args.plan,
         robot_config_path=args.robot_config,
         target=args.target,
+        marker_config_path=getattr(args, "marker_config", None),
+        marker_id=getattr(args, "marker_id", None),
     )
 
 
@@ -399,16 +407,7 @@ def cmd_decode(args: argparse.Namespace) -> int:
 
     driver, _ = _driver(args)
     config = _session_config(args)
-    marker_config = None
-    if driver.kind == "marker":
-        import dataclasses
-
-        from console.decode.marker import load_marker_config
-
-        marker_config = load_marker_config(args.marker_config)
-        if args.marker_id is not None:
-            marker_config = dataclasses.replace(marker_config, marker_id=args.marker_id)
-    for event in decode_events(driver, config, marker_config):
+    for event in decode_events(driver, config):
         if args.json:
             print(json.dumps(event.to_json()), flush=False)
         else:

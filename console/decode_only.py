@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 from console.decode.gestures import load_gesture_table
-from console.decode.marker import MarkerConfig, load_marker_config
+from console.decode.marker import MarkerConfig
 from console.frontend import FrontEnd, MarkerFrontEnd
 from console.machines import Event
 from console.session import SessionConfig
@@ -28,13 +28,13 @@ def decode_events(
     Args:
         driver: the input.
         config: debounce frames, timeout and the gesture table.
-        marker_config: the marker decoder's configuration (default: the shipped one),
-            used when `driver` is a marker driver.
+        marker_config: the marker decoder's configuration (default: the one `config`
+            names), used when `driver` is a marker driver.
     """
     front: FrontEnd | MarkerFrontEnd
     if driver.kind == "marker":
         front = MarkerFrontEnd(
-            marker_config or load_marker_config(), config.required_frames, config.timeout_s
+            marker_config or config.marker_config(), config.required_frames, config.timeout_s
         )
     else:
         front = FrontEnd(

@@ -9,21 +9,24 @@ with a clock (see `console.player.Player`).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
-from console.commands import Command, Reason
+from console.commands import Command, EventKind, FineCommand, Reason, Source
 from console.decode.gestures import Candidate, GestureTable, load_gesture_table
+from console.decode.marker import MarkerConfig, load_marker_config
 from console.errors import ConsoleError
-from console.frontend import FrontEnd
+from console.frontend import FrontEnd, MarkerFrontEnd
 from console.machines import Event, Progress
 from inputs.driver import Driver
 from inputs.frames import Frame, RejectedFrame
 from mapping.coarse import CoarseConfig, CoarseMapper, load_coarse_config
-from sim.command import HOLD, RobotState, RobotStatus
+from mapping.fine import FineMapper, load_fine_config
+from sim.command import HOLD, RobotState, RobotStatus, TipTwist
 from sim.metrics import axis_error_deg, tip_error_mm
 from sim.plan import NavigationPlan, Target, default_plan, load_plan
 from sim.robot import NeedleHolder, RobotConfig
@@ -54,6 +57,16 @@ class SessionConfig:
     plan_path: Path | None = None
     robot_config_path: Path | None = None
     target: str | None = None
+    marker_config_path: Path | None = None
+    marker_id: int | None = None
+
+    def marker_config(self) -> MarkerConfig:
+        """The marker decoder's configuration (shipped default, or the file), with the
+        marker to follow overridden by `marker_id` when given."""
+        config = load_marker_config(self.marker_config_path)
+        if self.marker_id is not None:
+            config = dataclasses.replace(config, marker_id=self.marker_id)
+        return config
 
 
 @dataclass
@@ -150,10 +163,25 @@ class Session:
         self.name = name
         self.driver = driver
         self.observers = list(observers)
-        self.front = FrontEnd(self.loaded.table, self.config.required_frames, self.config.timeout_s)
+        self.source = Source.MARKER if getattr(driver, "kind", None) == "marker" else Source.GESTURE
+        self.front: FrontEnd | MarkerFrontEnd
+        self.mapper: CoarseMapper | FineMapper
+        if self.source is Source.MARKER:
+            # The marker fine-tunes: its 12 commands move and turn the needle in the tool
+            # frame (mapping/fine.py); gestures move it fast in the base frame.
+            self.front = MarkerFrontEnd(
+                self.config.marker_config(), self.config.required_frames, self.config.timeout_s
+            )
+            self.mapper = FineMapper(
+                load_fine_config(self.config.mapping_path, [c.value for c in FineCommand])
+            )
+        else:
+            self.front = FrontEnd(
+                self.loaded.table, self.config.required_frames, self.config.timeout_s
+            )
+            self.mapper = CoarseMapper(self.loaded.coarse)
         self.decoder = self.front.decoder
         self.machine = self.front.machine
-        self.mapper = CoarseMapper(self.loaded.coarse)
         self.plan = self.loaded.plan
         self.robot = NeedleHolder(self.loaded.robot, self.plan)
         if self.driver is not None:
@@ -220,6 +248,14 @@ class Session:
                 self.robot.command(HOLD)  # the robot brakes to rest, then holds
                 self._last_status = self.robot.status
 
+    def _map(self, dt_s: float, events: Sequence[Event]) -> TipTwist:
+        """The twist for the coming interval from the engaged command."""
+        engaged = self.machine.engaged
+        if isinstance(self.mapper, FineMapper):
+            edge = any(e.kind is EventKind.ENGAGE for e in events)
+            return self.mapper.update(engaged, dt_s, engaged_now=edge)
+        return self.mapper.update(engaged, dt_s)
+
     def process(self, frame: Frame) -> list[Event]:
         """Run one frame through the pipeline; returns the events it caused."""
         if self._wall_start is None:
@@ -232,7 +268,7 @@ class Session:
         if deadline is not None:
             self._advance_robot(deadline)
             self._emit(self.front.release_on_timeout(t))
-            self.robot.command(self.mapper.update(self.machine.engaged, deadline - t_prev))
+            self.robot.command(self._map(deadline - t_prev, ()))
             t_prev = deadline
         self._advance_robot(t)
         self.t_s = t
@@ -244,7 +280,7 @@ class Session:
         self.last_frame = frame
         self.last_candidate = cand
         self._emit(events)
-        self.robot.command(self.mapper.update(self.machine.engaged, t - t_prev))
+        self.robot.command(self._map(t - t_prev, events))
         for o in self.observers:
             o.on_frame(self)
         return self.stats.events[n_before:]
