@@ -20,12 +20,15 @@ from collections import deque
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
+import cv2
 import mujoco
 import numpy as np
 import numpy.typing as npt
 import viser
 
 from console.clock import WallClock
+from console.commands import Source
+from console.decode.marker import STATUS_NAMES
 from console.errors import ConsoleError
 from console.player import SPEED_MAX, SPEED_MIN, Player, SessionFactory
 
@@ -61,6 +64,13 @@ HANDS_WXYZ = (np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0)  # Rx(+90 deg)
 
 CAMERA_POSITION_BASE_M = (1.25, -0.95, 0.85)
 CAMERA_LOOK_AT_BASE_M = (0.3, -0.1, 0.25)
+
+# The marker's camera image in the GUI: at most this often, this wide, as JPEG.
+MARKER_IMAGE_HZ = 10.0
+MARKER_IMAGE_MAX_WIDTH_PX = 320
+MARKER_IMAGE_JPEG_QUALITY = 75
+MARKER_OUTLINE_BGR = (0, 255, 0)
+MARKER_AMBIGUOUS_BGR = (0, 0, 255)
 
 EVENTS_SHOWN = 10
 MESSAGES_SHOWN = 5
@@ -201,6 +211,63 @@ def format_status(state: RobotState, last_stop: Any = None) -> str:
     return text
 
 
+def format_marker_status(status: Any) -> str:
+    """The status byte as six flags: "x + · y 0 · z 0 · pitch 0 · roll 0 · yaw -"."""
+    if status is None:
+        return "—"
+    signs = {1: "+", 0: "0", -1: "-"}
+    return " · ".join(
+        f"{name} {signs.get(int(v), str(v))}" for name, v in zip(STATUS_NAMES, status, strict=True)
+    )
+
+
+def format_neutral(decoder: Any) -> str:
+    """ "neutral captured at frame 42", or "neutral: held still 7/15" while waiting."""
+    neutral = getattr(decoder, "neutral", None)
+    if neutral is not None:
+        return f"neutral captured at frame {neutral.frame_id}"
+    return f"neutral: held still {decoder.still_count}/{decoder.config.still_frames}"
+
+
+def marker_overlay(
+    image_bgr: npt.NDArray[np.uint8],
+    frame: Any,
+    camera: Any,
+    axis_length_m: float,
+    max_width_px: int = MARKER_IMAGE_MAX_WIDTH_PX,
+) -> npt.NDArray[np.uint8]:
+    """An RGB copy of a camera image, markers outlined (red if ambiguous) with their axes,
+    downscaled to at most `max_width_px` wide.
+
+    Args:
+        image_bgr: (H, W, 3) the camera image, BGR.
+        frame: its `MarkerFrame` (or anything with `markers`), None for no drawing.
+        camera: the driver's `CameraModel` (None: outlines only).
+        axis_length_m: length of the drawn axes [m].
+    """
+    img = np.ascontiguousarray(image_bgr, dtype=np.uint8).copy()
+    h, w = img.shape[:2]
+    thick = max(1, round(w / max_width_px))
+    for m in getattr(frame, "markers", ()):
+        color = MARKER_AMBIGUOUS_BGR if m.ambiguous else MARKER_OUTLINE_BGR
+        pts = np.round(np.asarray(m.corners_px, dtype=np.float64)).astype(np.int32)
+        cv2.polylines(img, [pts.reshape(-1, 1, 2)], True, color, thick, cv2.LINE_AA)
+        if camera is not None:
+            cv2.drawFrameAxes(
+                img,
+                np.asarray(camera.camera_matrix, dtype=np.float64),
+                np.asarray(camera.dist_coeffs, dtype=np.float64),
+                np.asarray(m.rvec, dtype=np.float64).reshape(3, 1),
+                np.asarray(m.tvec_m, dtype=np.float64).reshape(3, 1),
+                axis_length_m,
+                thick,
+            )
+    if w > max_width_px:
+        new_h = max(1, round(h * max_width_px / w))
+        img = cv2.resize(img, (max_width_px, new_h), interpolation=cv2.INTER_AREA)
+    return np.ascontiguousarray(img[:, :, ::-1], dtype=np.uint8)
+
+
 def _format_events(session: Session) -> str:
     events = session.stats.events[-EVENTS_SHOWN:]
     if not events:
@@ -260,6 +327,9 @@ class Viewer:
         self._trail_serial = 0
         self._generation = -1
         self._last_frame: Any = None
+        self._marker_gui = False
+        self._image_frame: Any = None
+        self._image_sent_s = -np.inf
         self.update_error: str | None = None
 
     # -- lifecycle --------------------------------------------------------------------------
@@ -557,10 +627,67 @@ class Viewer:
             self._axis_error = gui.add_text("Axis error", "", disabled=True)
             self._status = gui.add_text("Robot status", "", disabled=True)
 
+        if _is_marker(session):
+            self._build_marker_gui(session)
+
         with gui.add_folder("Events"):
             self._events = gui.add_markdown("")
         with gui.add_folder("Messages", expand_by_default=False):
             self._messages = gui.add_markdown("")
+
+    def _build_marker_gui(self, session: Session) -> None:
+        server, _ = self._live()
+        gui = server.gui
+        self._marker_gui = True
+        with gui.add_folder("Marker"):
+            self._marker_image = gui.add_image(
+                np.zeros(
+                    (3 * MARKER_IMAGE_MAX_WIDTH_PX // 4, MARKER_IMAGE_MAX_WIDTH_PX, 3), np.uint8
+                ),
+                label="Camera",
+                format="jpeg",
+                jpeg_quality=MARKER_IMAGE_JPEG_QUALITY,
+            )
+            self._marker_status = gui.add_text("Status byte", "—", disabled=True)
+            self._marker_neutral = gui.add_text("Neutral", "", disabled=True)
+            self._recapture = gui.add_button(
+                "Recapture neutral", hint="Forget the neutral pose; hold the marker still again"
+            )
+            self._recapture.on_click(self._on_recapture)
+
+    def _on_recapture(self, _: Any) -> None:
+        _, player = self._live()
+        with player.lock:
+            session = player.session
+            if _is_marker(session):
+                session.front.recapture_neutral()  # type: ignore[union-attr]
+
+    def _update_marker(self, session: Session) -> None:
+        if not self._marker_gui or not _is_marker(session):
+            return
+        decoder = session.front.decoder
+        self._set_attr(
+            "marker_status", self._marker_status, "value", format_marker_status(decoder.status)
+        )
+        self._set_attr("marker_neutral", self._marker_neutral, "value", format_neutral(decoder))
+
+        frame = session.last_frame
+        now = time.monotonic()
+        if frame is None or frame is self._image_frame:
+            return
+        if now - self._image_sent_s < 1.0 / MARKER_IMAGE_HZ:
+            return
+        driver = session.driver
+        image = getattr(driver, "last_image", None)
+        if image is None:
+            return
+        config = getattr(driver, "config", None)
+        length_m = float(getattr(config, "marker_length_m", 0.05)) * 0.5
+        self._marker_image.image = marker_overlay(
+            image, frame, getattr(driver, "camera", None), length_m
+        )
+        self._image_frame = frame
+        self._image_sent_s = now
 
     def _on_play(self, _: Any) -> None:
         _, player = self._live()
@@ -616,6 +743,8 @@ class Viewer:
                 self._generation = player.generation
                 self._reset_trail()
                 self._last_frame = None
+                self._image_frame = None
+                self._image_sent_s = -np.inf
             self._update_geoms(session)
             self._update_active_target(session)
             # Once per update: each call runs the robot's kinematics and Jacobian.
@@ -627,6 +756,11 @@ class Viewer:
             )
             self._update_hands(session)
             self._update_gui(session, state)
+            self._update_marker(session)
+
+
+def _is_marker(session: Session) -> bool:
+    return getattr(session, "source", None) is Source.MARKER
 
 
 def _check_bindable(host: str, port: int) -> None:

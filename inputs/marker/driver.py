@@ -192,6 +192,12 @@ class MarkerDriver(Driver):
         self._tracker = tracker
         self.detector = MarkerDetector(config.dictionary, config.refine)
         self._source: _Source | None = None
+        self._last_image: npt.NDArray[np.uint8] | None = None
+
+    @property
+    def last_image(self) -> npt.NDArray[np.uint8] | None:
+        """The BGR image of the latest frame `frames` yielded, or None (read-only; for viewers)."""
+        return self._last_image
 
     @property
     def description(self) -> str:
@@ -243,12 +249,16 @@ class MarkerDriver(Driver):
             return
         tracker = self._tracker or PoseTracker()
         last_ts: int | None = None
+        self._last_image = None
         for fid, ts, name, img in source.images():
             if img is None:
+                self._last_image = None
                 yield RejectedFrame(name, 0, None, "cannot read image", last_ts, fid)
                 continue
             last_ts = ts
-            yield self.observe(img, fid, ts, name, tracker)
+            frame = self.observe(img, fid, ts, name, tracker)
+            self._last_image = img
+            yield frame
 
     def observe(
         self,
