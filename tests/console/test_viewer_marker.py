@@ -23,14 +23,7 @@ from console.viewer import (
     marker_overlay,
 )
 from inputs.marker.driver import MarkerDriver, MarkerSourceConfig
-from inputs.marker.synth import (
-    NEUTRAL_DISTANCE_M,
-    MarkerScript,
-    MarkerSynthConfig,
-    Segment,
-    neutral_rvec,
-    write_marker_session,
-)
+from tests.fakes.marker_takes import write_x_plus_take
 
 TIMEOUT_S = 10.0
 
@@ -46,18 +39,8 @@ def wait_until(predicate: Callable[[], bool], what: str) -> None:
 @pytest.fixture(scope="module")
 def x_plus_take(tmp_path_factory):
     """Held still (neutral), then 30 mm along camera x, at 192x144."""
-    rv = np.asarray(neutral_rvec())
-    t_n = np.array([0.0, 0.0, NEUTRAL_DISTANCE_M])
-    t_x = t_n + np.array([0.03, 0.0, 0.0])
-    script = MarkerScript.from_segments(
-        rv,
-        t_n,
-        [Segment(1.0, rv, t_n), Segment(0.4, rv, t_x), Segment(0.6, rv, t_x)],
-        name="x+",
-    )
     out = tmp_path_factory.mktemp("viewer_marker") / "take.mkv"
-    config = MarkerSynthConfig(width=192, height=144, hfov_deg=30.0, seed=4)
-    return write_marker_session(out, script, config)
+    return write_x_plus_take(out, [(1.0, "neutral"), (0.4, "x"), (0.6, "x")])
 
 
 @pytest.fixture
