@@ -31,6 +31,12 @@ class Driver(abc.ABC):
         """Frames in time order until the input ends."""
 
     @property
+    def streams(self) -> tuple[str, ...]:
+        """The input streams this driver yields frames of: "hands" (`HandFrame`s) and/or
+        "marker" (`MarkerFrame`s), in that order. The default is a hand input."""
+        return ("hands",)
+
+    @property
     def description(self) -> str:
         return self.kind
 

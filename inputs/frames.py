@@ -96,6 +96,8 @@ class RejectedFrame:
 
     `timestamp_us` is the best time known for it (the line's own when it could be read
     and is usable, else that of the last good frame), so the session can place it in time.
+    `stream` is the input stream it belongs to ("hands" or "marker"), or "" when that is
+    not known (a line of a multi-stream file that cannot be decoded, or names no stream).
     """
 
     path: str
@@ -104,6 +106,7 @@ class RejectedFrame:
     reason: str
     timestamp_us: int | None = None
     frame_id: int | None = None
+    stream: str = ""
 
     @property
     def message(self) -> str:

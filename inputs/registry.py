@@ -104,4 +104,6 @@ def _load_builtin() -> None:
         return
     _loaded = True
     import inputs.hands.driver  # noqa: F401  (registers "hands")
+    import inputs.marker.corners  # noqa: F401  (registers "marker-corners")
     import inputs.marker.driver  # noqa: F401  (registers "marker")
+    import inputs.streams  # noqa: F401  (registers "session")

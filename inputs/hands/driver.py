@@ -97,11 +97,26 @@ def parse_header(raw: bytes, path: Path) -> SessionHeader:
         InputError: with `line=1` and the field at fault, when this is not a hand session
             this reader can read.
     """
+    return header_from_json(decode_header(raw, path, expected=FORMAT), path)
+
+
+def header_from_json(header: dict[str, Any], path: str | Path, prefix: str = "") -> SessionHeader:
+    """Check a decoded hand-frames header object (line 1, or a stream of a multi-stream file).
+
+    Args:
+        header: the decoded JSON object.
+        path: the file, for error messages.
+        prefix: prepended to the field names in errors (e.g. "streams.hands.").
+
+    Raises:
+        InputError: with `line=1` and the field at fault (`prefix` + key).
+    """
 
     def bad(reason: str, field: str) -> InputError:
-        return InputError(reason, path=path, line=1, field=field)
+        return InputError(reason, path=path, line=1, field=prefix + field)
 
-    header = decode_header(raw, path, expected=FORMAT)
+    if "format" not in header:
+        raise bad(f"header has no 'format'; expected {FORMAT!r}", "format")
     if header["format"] != FORMAT:
         raise bad(f"format is {header['format']!r}; this driver reads {FORMAT!r}", "format")
     version = header.get("version")
@@ -112,8 +127,33 @@ def parse_header(raw: bytes, path: Path) -> SessionHeader:
     source = header.get("source")
     if not isinstance(source, str):
         raise bad(f"'source' must be a string, got {_kind(source)}", "source")
-    extra = {k: v for k, v in header.items() if k not in ("format", "version", "units", "source")}
+    extra = {k: v for k, v in header.items() if k not in _HEADER_KEYS}
     return SessionHeader(format=FORMAT, version=VERSION, units=UNITS, source=source, extra=extra)
+
+
+_HEADER_KEYS = ("format", "version", "units", "source")
+
+
+def hands_header_json(
+    source: str = "synthetic",
+    header_extra: dict[str, Any] | None = None,
+    path: str | Path | None = None,
+) -> dict[str, Any]:
+    """The header object of a hand session (what `HandSessionWriter` writes as line 1).
+
+    Args:
+        source: what produced the frames.
+        header_extra: more keys (e.g. "rate_hz", "generator"), after the four fixed ones.
+        path: the file, for error messages.
+
+    Raises:
+        InputError: `header_extra` sets one of the fixed keys (naming it).
+    """
+    extra = dict(header_extra or {})
+    clash = sorted(set(extra) & set(_HEADER_KEYS))
+    if clash:
+        raise InputError(f"header_extra may not set {clash}", path=path, field=clash[0])
+    return {"format": FORMAT, "version": VERSION, "units": UNITS, "source": source, **extra}
 
 
 # --- fast path ------------------------------------------------------------------------
@@ -330,7 +370,9 @@ def _hand(
     )
 
 
-def _struct_frame(text: str, line: int, last_ts: int | None, max_gap_s: float) -> HandFrame:
+def _struct_frame(
+    text: str | bytes | memoryview, line: int, last_ts: int | None, max_gap_s: float
+) -> HandFrame:
     fr = _frame_decoder.decode(text)
     ts = fr.timestamp_us
     raw_hands = fr.hands
@@ -622,6 +664,99 @@ def _best_time(obj: Any, last_ts: int | None, max_gap_s: float) -> tuple[int | N
     return last_ts, fid
 
 
+class HandLineParser:
+    """Parses the frame lines of one hand stream in file order, one line at a time.
+
+    It holds what a line's check needs of the lines before it (the last accepted time),
+    so a multi-stream reader (`inputs.streams`) parses its hand lines exactly as
+    `HandFileDriver` does. A bad line gives a `RejectedFrame` (stream "hands"), never an
+    exception.
+
+    Args:
+        path: the file, named in rejections.
+        max_gap_s: largest forward jump of `timestamp_us` after the last accepted frame [s].
+        field_prefix: prepended to the field named in a rejection (e.g. "frame." when the
+            frame object sits in a wrapper); a rejection of the whole object then names
+            the prefix without its dot.
+
+    Attributes:
+        last_timestamp_us: the time of the last accepted frame [us], or None.
+    """
+
+    stream = "hands"
+
+    def __init__(
+        self, path: str | Path, max_gap_s: float = DEFAULT_MAX_GAP_S, *, field_prefix: str = ""
+    ) -> None:
+        self.path = str(path)
+        self.max_gap_s = max_gap_s
+        self.field_prefix = field_prefix
+        self.last_timestamp_us: int | None = None
+
+    def reject(
+        self,
+        line: int,
+        field: str | None,
+        reason: str,
+        timestamp_us: int | None,
+        frame_id: int | None = None,
+    ) -> RejectedFrame:
+        """A `RejectedFrame` of this stream, its field under `field_prefix`."""
+        prefix = self.field_prefix
+        if prefix:
+            field = prefix + field if field else prefix.rstrip(".")
+        return RejectedFrame(self.path, line, field, reason, timestamp_us, frame_id, self.stream)
+
+    def parse_line(self, raw: bytes, line: int) -> HandFrame | RejectedFrame | None:
+        """One line's bytes -> its frame, its rejection, or None for a blank line."""
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError as e:
+            return self.reject(line, None, f"not UTF-8 text ({e.reason})", self.last_timestamp_us)
+        if not text or text.isspace():
+            return None
+        return self.parse_text(text, line)
+
+    def parse_text(self, text: str, line: int) -> HandFrame | RejectedFrame:
+        """One line's text (a frame object) -> its frame or its rejection."""
+        last_ts = self.last_timestamp_us
+        try:
+            frame = _parse_text(text, line, last_ts, self.max_gap_s)
+        except _Malformed as e:
+            return self.reject(line, None, str(e), last_ts)
+        except _Bad as bad:
+            ts, fid = _best_time(bad.obj, last_ts, self.max_gap_s)
+            return self.reject(line, bad.field, bad.reason, ts, fid)
+        self.last_timestamp_us = frame.timestamp_us
+        return frame
+
+    def parse_fast(self, data: str | bytes | memoryview, line: int) -> HandFrame | None:
+        """The msgspec fast path alone: the frame, or None when it does not accept the
+        text (then `parse_obj` on the decoded object finds the field and the reason).
+
+        `data` is the frame object's JSON text, or a slice of a line's bytes holding it.
+        """
+        if ENGINE != "msgspec":
+            return None
+        try:
+            frame = _struct_frame(data, line, self.last_timestamp_us, self.max_gap_s)
+        except _MSGSPEC_ERRORS:
+            return None
+        self.last_timestamp_us = frame.timestamp_us
+        return frame
+
+    def parse_obj(self, obj: Any, line: int) -> HandFrame | RejectedFrame:
+        """A decoded frame object -> its frame or its rejection."""
+        last_ts = self.last_timestamp_us
+        try:
+            frame = _parse_frame(obj, line, last_ts, self.max_gap_s)
+        except _Bad as bad:
+            ts, fid = _best_time(obj, last_ts, self.max_gap_s)
+            return self.reject(line, bad.field, bad.reason, ts, fid)
+        self.last_timestamp_us = frame.timestamp_us
+        return frame
+
+
 class HandFileDriver(Driver):
     """Replays a recorded hand session, streaming it line by line.
 
@@ -680,30 +815,14 @@ class HandFileDriver(Driver):
         f = self._file
         if f is None:  # pragma: no cover - open() sets it or raises
             return
-        path = str(self.config.path)
-        max_gap_s = self.config.max_gap_s
-        last_ts: int | None = None
+        parser = HandLineParser(self.config.path, self.config.max_gap_s)
+        parse = parser.parse_line
         lineno = 1
         for raw in f:
             lineno += 1
-            try:
-                text = raw.decode("utf-8")
-            except UnicodeDecodeError as e:
-                yield RejectedFrame(path, lineno, None, f"not UTF-8 text ({e.reason})", last_ts)
-                continue
-            if text.isspace() or not text:
-                continue
-            try:
-                frame = _parse_text(text, lineno, last_ts, max_gap_s)
-            except _Malformed as e:
-                yield RejectedFrame(path, lineno, None, str(e), last_ts)
-                continue
-            except _Bad as bad:
-                ts, fid = _best_time(bad.obj, last_ts, max_gap_s)
-                yield RejectedFrame(path, lineno, bad.field, bad.reason, ts, fid)
-                continue
-            last_ts = frame.timestamp_us
-            yield frame
+            frame = parse(raw, lineno)
+            if frame is not None:
+                yield frame
 
 
 # --- writing --------------------------------------------------------------------------
@@ -762,7 +881,9 @@ def frame_to_json(frame: HandFrame, decimals: int = 4) -> dict[str, Any]:
     }
 
 
-def _dumps(obj: Any) -> str:
+def compact_json(obj: Any) -> str:
+    """`obj` as one line of JSON, the way every session line is written: no spaces, and
+    NaN or infinity refused (ValueError) rather than written as non-standard literals."""
     return json.dumps(obj, separators=(",", ":"), allow_nan=False)
 
 
@@ -791,17 +912,7 @@ class HandSessionWriter:
     ) -> None:
         self.path = Path(path)
         self.decimals = decimals
-        extra = dict(header_extra or {})
-        clash = sorted(set(extra) & {"format", "version", "units", "source"})
-        if clash:
-            raise InputError(f"header_extra may not set {clash}", path=self.path, field=clash[0])
-        self._header = {
-            "format": FORMAT,
-            "version": VERSION,
-            "units": UNITS,
-            "source": source,
-            **extra,
-        }
+        self._header = hands_header_json(source, header_extra, self.path)
         self._file: IO[str] | None = None
         self._last_ts: int | None = None
         self.frames_written = 0
@@ -837,7 +948,7 @@ class HandSessionWriter:
             except OSError as e:
                 raise InputError(f"cannot write: {e.strerror}", path=self.path) from None
             try:
-                f.write(_dumps(self._header) + "\n")
+                f.write(compact_json(self._header) + "\n")
             except OSError as e:
                 f.close()
                 raise InputError(f"cannot write: {e.strerror}", path=self.path) from None
@@ -858,7 +969,7 @@ class HandSessionWriter:
                 field="timestamp_us",
             )
         try:
-            text = _dumps(frame_to_json(frame, self.decimals))
+            text = compact_json(frame_to_json(frame, self.decimals))
         except ValueError as e:
             raise InputError(f"frame {frame.frame_id}: {e}", path=self.path) from None
         f.write(text + "\n")

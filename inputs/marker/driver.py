@@ -2,14 +2,18 @@
 `MarkerFrame`s with each marker's pose; registered as input kind "marker".
 
     --input marker:SOURCE[,camera=CALIB.yaml][,length_m=0.05][,dictionary=DICT_4X4_50][,id=3]
+                         [,record=OUT.jsonl]
 
 SOURCE is a camera index ("0"), a video file, or a folder of *.png / *.jpg images (read
 in sorted name order). Options after SOURCE are comma-separated `key=value` pairs, so a
-SOURCE path may not contain a comma.
+SOURCE path may not contain a comma. `record=OUT.jsonl` writes what the detector saw as
+a "marker-corners" file (`inputs.marker.corners`) while the driver runs; replaying it
+gives the same frames without the images.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable, Iterator
@@ -23,10 +27,11 @@ import numpy.typing as npt
 
 from inputs.driver import Driver
 from inputs.errors import InputError
-from inputs.frames import Frame, MarkerFrame, MarkerObservation, RejectedFrame
+from inputs.frames import Frame, MarkerFrame, RejectedFrame
 from inputs.marker.camera import CameraModel, load_camera
+from inputs.marker.corners import STREAM, CornersObserver, CornersRejected, MarkerCornersWriter
 from inputs.marker.detect import MarkerDetector, Refine, get_dictionary
-from inputs.marker.pose import PoseTracker, estimate_pose
+from inputs.marker.pose import PoseTracker
 from inputs.registry import DriverEntry, register
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
@@ -48,6 +53,8 @@ class MarkerSourceConfig:
         folder_rate_hz: frame rate given to an image folder (timestamp = index / rate) [Hz];
             also used for a video whose file gives no frame rate.
         refine: corner refinement ("subpix" unless measuring).
+        record_path: write the frames' markers (ids and image corners) to this
+            "marker-corners" file while `frames` runs (None: do not record).
 
     Raises:
         InputError: a value out of range or an unknown dictionary, naming the field.
@@ -60,6 +67,7 @@ class MarkerSourceConfig:
     marker_id: int | None = None
     folder_rate_hz: float = DEFAULT_FOLDER_RATE_HZ
     refine: Refine = "subpix"
+    record_path: Path | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "source", str(self.source))
@@ -67,6 +75,8 @@ class MarkerSourceConfig:
             raise InputError("marker source is empty", field="source")
         if self.camera_path is not None:
             object.__setattr__(self, "camera_path", Path(self.camera_path))
+        if self.record_path is not None:
+            object.__setattr__(self, "record_path", Path(self.record_path))
         for name in ("marker_length_m", "folder_rate_hz"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not (0.0 < v < math.inf):
@@ -165,9 +175,12 @@ class MarkerDriver(Driver):
     """Detects ArUco markers in a video, an image folder or a camera, and yields their poses.
 
     Each image becomes one `MarkerFrame` (possibly with no markers); an image file that
-    cannot be read becomes a `RejectedFrame` naming it. Poses are chosen between IPPE's
-    two solutions by a `PoseTracker` (see there: an ambiguous or flipped pose is reported
-    with `ambiguous=True`).
+    cannot be read becomes a `RejectedFrame` naming it (as does an image whose marker
+    corners give no pose at all). Poses are chosen between IPPE's two solutions by a
+    `PoseTracker` (see there: an ambiguous or flipped pose is reported with
+    `ambiguous=True`); corners become poses in `CornersObserver`, which
+    `MarkerCornersDriver` shares, so a recording of the corners (`record_path`) replays
+    to the same frames.
 
     Args:
         config: source, calibration, marker.
@@ -193,11 +206,16 @@ class MarkerDriver(Driver):
         self.detector = MarkerDetector(config.dictionary, config.refine)
         self._source: _Source | None = None
         self._last_image: npt.NDArray[np.uint8] | None = None
+        self._recorder: MarkerCornersWriter | None = None
 
     @property
     def last_image(self) -> npt.NDArray[np.uint8] | None:
         """The BGR image of the latest frame `frames` yielded, or None (read-only; for viewers)."""
         return self._last_image
+
+    @property
+    def streams(self) -> tuple[str, ...]:
+        return (STREAM,)
 
     @property
     def description(self) -> str:
@@ -239,9 +257,29 @@ class MarkerDriver(Driver):
         if self._source is not None:
             self._source.close()
             self._source = None
+        if self._recorder is not None:
+            self._recorder.close()
+            self._recorder = None
+
+    def _open_recorder(self, camera: CameraModel) -> MarkerCornersWriter | None:
+        path = self.config.record_path
+        if path is None:
+            return None
+        c = self.config
+        writer = MarkerCornersWriter(
+            path,
+            camera,
+            c.marker_length_m,
+            c.dictionary,
+            source=c.source,
+            header_extra={"generator": "marker driver", "refine": c.refine},
+        )
+        writer.open()
+        return writer
 
     def frames(self) -> Iterator[Frame]:
-        """Frames in source order; calling it again starts the source again."""
+        """Frames in source order; calling it again starts the source again (and
+        rewrites `config.record_path`, when it is set)."""
         self.close()
         self.open()
         source, camera = self._source, self.camera
@@ -250,15 +288,25 @@ class MarkerDriver(Driver):
         tracker = self._tracker or PoseTracker()
         last_ts: int | None = None
         self._last_image = None
+        recorder = self._recorder = self._open_recorder(camera)
         for fid, ts, name, img in source.images():
             if img is None:
                 self._last_image = None
-                yield RejectedFrame(name, 0, None, "cannot read image", last_ts, fid)
+                yield RejectedFrame(name, 0, None, "cannot read image", last_ts, fid, STREAM)
+                continue
+            try:
+                frame = self.observe(img, fid, ts, name, tracker)
+            except CornersRejected as e:
+                self._last_image = img
+                yield RejectedFrame(name, 0, "corners_px", str(e), last_ts, fid, STREAM)
                 continue
             last_ts = ts
-            frame = self.observe(img, fid, ts, name, tracker)
+            if recorder is not None:
+                recorder.write(_first_of_each_id(frame))
             self._last_image = img
             yield frame
+        if recorder is not None:
+            recorder.close()
 
     def observe(
         self,
@@ -268,39 +316,40 @@ class MarkerDriver(Driver):
         source: str = "",
         tracker: PoseTracker | None = None,
     ) -> MarkerFrame:
-        """One image -> its `MarkerFrame` (detection, both poses, the tracker's choice)."""
+        """One image -> its `MarkerFrame` (detection, both poses, the tracker's choice).
+
+        Raises:
+            CornersRejected: a detected marker's corners give no pose (see
+                `CornersObserver.observe`).
+        """
         camera = self.camera
         if camera is None:
             raise InputError("driver not opened: no camera model", path=self.config.source)
-        tracker = tracker or self._tracker or PoseTracker()
-        markers = []
-        for mid, corners in self.detector.detect(image):
-            if self.config.marker_id is not None and mid != self.config.marker_id:
-                continue
-            best, alt = estimate_pose(corners, self.config.marker_length_m, camera)
-            t = tracker.update(mid, best, alt, timestamp_us)
-            markers.append(
-                MarkerObservation(
-                    id=mid,
-                    corners_px=corners,
-                    rvec=t.chosen.rvec,
-                    tvec_m=t.chosen.tvec_m,
-                    reprojection_error_px=t.chosen.reprojection_error_px,
-                    rvec_alt=t.other.rvec,
-                    tvec_alt_m=t.other.tvec_m,
-                    reprojection_error_alt_px=t.other.reprojection_error_px,
-                    ambiguous=t.ambiguous,
-                )
-            )
-        h, w = image.shape[:2]
-        return MarkerFrame(
-            frame_id=frame_id,
-            timestamp_us=timestamp_us,
-            markers=tuple(markers),
-            source=source,
-            image_width_px=int(w),
-            image_height_px=int(h),
+        observer = CornersObserver(
+            camera,
+            self.config.marker_length_m,
+            self.config.marker_id,
+            tracker or self._tracker or PoseTracker(),
         )
+        h, w = image.shape[:2]
+        return observer.observe(
+            frame_id, timestamp_us, self.detector.detect(image), source, (int(w), int(h))
+        )
+
+
+def _first_of_each_id(frame: MarkerFrame) -> MarkerFrame:
+    """`frame` with only the first observation of each marker id (the one
+    `MarkerFrame.marker` returns): a recording lists each id once per frame."""
+    ids = [m.id for m in frame.markers]
+    if len(set(ids)) == len(ids):
+        return frame
+    seen: set[int] = set()
+    kept = []
+    for m in frame.markers:
+        if m.id not in seen:
+            seen.add(m.id)
+            kept.append(m)
+    return dataclasses.replace(frame, markers=tuple(kept))
 
 
 # --- registration ---------------------------------------------------------------------
@@ -316,12 +365,15 @@ _OPTION_FIELDS = {
     "marker_id": "marker_id",
     "rate_hz": "folder_rate_hz",
     "refine": "refine",
+    "record": "record_path",
+    "record_path": "record_path",
 }
 
 
 def _from_arg(arg: str | None) -> MarkerSourceConfig:
     usage = (
-        "--input marker:SOURCE[,camera=CALIB.yaml][,length_m=0.05][,dictionary=DICT_4X4_50][,id=N]"
+        "--input marker:SOURCE[,camera=CALIB.yaml][,length_m=0.05][,dictionary=DICT_4X4_50]"
+        "[,id=N][,record=OUT.jsonl]"
     )
     if not arg:
         raise InputError(f"marker needs a source: {usage}")
@@ -342,7 +394,7 @@ def _from_arg(arg: str | None) -> MarkerSourceConfig:
                 kwargs[field] = float(value)
             elif field == "marker_id":
                 kwargs[field] = None if value.lower() in ("", "none", "any") else int(value)
-            elif field == "camera_path":
+            elif field in ("camera_path", "record_path"):
                 kwargs[field] = Path(value)
             else:
                 kwargs[field] = value
@@ -358,6 +410,6 @@ register(
         driver_cls=MarkerDriver,
         from_arg=_from_arg,
         help="ArUco marker poses from a camera, video or image folder: "
-        "--input marker:SOURCE,camera=CALIB.yaml[,length_m=0.05][,id=N]",
+        "--input marker:SOURCE,camera=CALIB.yaml[,length_m=0.05][,id=N][,record=OUT.jsonl]",
     )
 )
