@@ -65,3 +65,7 @@ class Reason(enum.StrEnum):
     AMBIGUOUS = "ambiguous"
     # No neutral marker pose captured yet: nothing to measure a move against.
     NEUTRAL = "no_neutral"
+    # Another input moves the robot (two-stage operation, see console.handover).
+    NOT_OWNER = "not_owner"
+    # The GUI switched the input that moves the robot while this command was engaged.
+    HANDOVER = "handover"

@@ -18,17 +18,20 @@ from console.machines import DebouncedMachine, Event
 from inputs.frames import Frame
 
 
-class _Clocked:
-    """The frames' own clock and the machine's timeout, common to every front end."""
+class FrameClock:
+    """Session time from the frames' own timestamps: seconds since the first timestamped
+    frame of any stream; never earlier than the previous frame's, so a frame without a
+    usable timestamp (a rejected line) happens at the time of the last one.
 
-    machine: DebouncedMachine
+    Several front ends share one clock when a session takes several streams (hands and
+    marker) recorded on one time base.
+    """
 
     def __init__(self) -> None:
         self.t0_us: int | None = None
         self.t_s = 0.0
 
-    def clock(self, frame: Frame) -> float:
-        """The session time of `frame` [s] (never earlier than the previous frame's)."""
+    def time_of(self, frame: Frame) -> float:
         ts = frame.timestamp_us
         if ts is not None:
             if self.t0_us is None:
@@ -37,6 +40,23 @@ class _Clocked:
             if t > self.t_s:
                 self.t_s = t
         return self.t_s
+
+
+class _Clocked:
+    """The frames' own clock and the machine's timeout, common to every front end."""
+
+    machine: DebouncedMachine
+
+    def __init__(self, clock: FrameClock | None = None) -> None:
+        self.frame_clock = clock or FrameClock()
+
+    @property
+    def t_s(self) -> float:
+        return self.frame_clock.t_s
+
+    def clock(self, frame: Frame) -> float:
+        """The session time of `frame` [s] (never earlier than the previous frame's)."""
+        return self.frame_clock.time_of(frame)
 
     def timeout_before(self, t_s: float) -> float | None:
         """The deadline of a timeout that fires before a frame at `t_s`, if one does."""
@@ -63,15 +83,28 @@ class FrontEnd(_Clocked):
         timeout_s: release when frames stop for longer than this [s].
     """
 
-    def __init__(self, table: GestureTable, required_frames: int, timeout_s: float) -> None:
-        super().__init__()
+    def __init__(
+        self,
+        table: GestureTable,
+        required_frames: int,
+        timeout_s: float,
+        clock: FrameClock | None = None,
+    ) -> None:
+        super().__init__(clock)
         self.decoder = GestureDecoder(table)
         self.machine = DebouncedMachine(table.commands, Source.GESTURE, required_frames, timeout_s)
 
-    def feed(self, frame: Frame, forced: Reason | None = None) -> tuple[Candidate, list[Event]]:
+    def feed(
+        self, frame: Frame, forced: Reason | None = None, *, owner: bool = True
+    ) -> tuple[Candidate, list[Event]]:
         """Decode one frame (or, with `forced`, count it as matching nothing for that
-        reason) and run it through the machine."""
+        reason) and run it through the machine. Not the `owner` (another input moves the
+        robot), the frame is decoded, for the viewer, but counts as matching nothing."""
         cand = Candidate(None, forced) if forced is not None else self.decoder.decode(frame)
+        if not owner:
+            return cand, self.machine.update(
+                None, Reason.NOT_OWNER, self._frame_id(frame), self.t_s
+            )
         return cand, self.machine.update(cand.command, cand.reason, self._frame_id(frame), self.t_s)
 
 
@@ -86,8 +119,14 @@ class MarkerFrontEnd(_Clocked):
         timeout_s: release when frames stop for longer than this [s].
     """
 
-    def __init__(self, config: MarkerConfig, required_frames: int, timeout_s: float) -> None:
-        super().__init__()
+    def __init__(
+        self,
+        config: MarkerConfig,
+        required_frames: int,
+        timeout_s: float,
+        clock: FrameClock | None = None,
+    ) -> None:
+        super().__init__(clock)
         self.decoder = MarkerDecoder(config)
         # The machine is vocabulary-agnostic; its annotations name the gesture commands.
         self.machine = DebouncedMachine(
@@ -100,10 +139,16 @@ class MarkerFrontEnd(_Clocked):
         self.decoder.recapture_neutral()
 
     def feed(
-        self, frame: Frame, forced: Reason | None = None
+        self, frame: Frame, forced: Reason | None = None, *, owner: bool = True
     ) -> tuple[MarkerCandidate, list[Event]]:
         """Decode one frame (or, with `forced`, count it as matching nothing for that
-        reason) and run it through the machine."""
+        reason) and run it through the machine. Not the `owner`, the frame is decoded (so
+        the neutral pose is captured and the viewer shows the status byte) but counts as
+        matching nothing."""
         cand = MarkerCandidate(None, forced) if forced is not None else self.decoder.decode(frame)
+        if not owner:
+            return cand, self.machine.update(
+                None, Reason.NOT_OWNER, self._frame_id(frame), self.t_s
+            )
         command = cast("Command | None", cand.command)
         return cand, self.machine.update(command, cand.reason, self._frame_id(frame), self.t_s)

@@ -16,16 +16,26 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
+import numpy as np
+
 from console.commands import Command, EventKind, FineCommand, Reason, Source
 from console.decode.gestures import Candidate, GestureTable, load_gesture_table
-from console.decode.marker import MarkerConfig, load_marker_config
+from console.decode.marker import MarkerCandidate, MarkerConfig, load_marker_config
 from console.errors import ConsoleError
-from console.frontend import FrontEnd, MarkerFrontEnd
-from console.machines import Event, Progress
+from console.frontend import FrameClock, FrontEnd, MarkerFrontEnd
+from console.handover import (
+    REST_SPEED_M_S,
+    Handover,
+    HandoverConfig,
+    HandoverMode,
+    load_handover_config,
+    wanted_owner,
+)
+from console.machines import DebouncedMachine, Event, Progress
 from inputs.driver import Driver
-from inputs.frames import Frame, RejectedFrame
+from inputs.frames import Frame, HandFrame, MarkerFrame, RejectedFrame
 from mapping.coarse import CoarseConfig, CoarseMapper, load_coarse_config
-from mapping.fine import FineMapper, load_fine_config
+from mapping.fine import FineConfig, FineMapper, load_fine_config
 from sim.command import HOLD, RobotState, RobotStatus, TipTwist
 from sim.metrics import axis_error_deg, tip_error_mm
 from sim.plan import NavigationPlan, Target, default_plan, load_plan
@@ -48,6 +58,10 @@ class SessionConfig:
         plan_path: navigation plan YAML (None: shipped default).
         robot_config_path: robot YAML (None: built-in defaults).
         target: the plan target to measure against (None: the session's own, else the first).
+        marker_config_path: marker decoder YAML (None: shipped default).
+        marker_id: follow only this marker (None: as the marker YAML says).
+        handover_mode: who moves the needle when hands and marker are both attached:
+            "auto", "gesture" or "marker" (None: as the mapping YAML says).
     """
 
     required_frames: int = 30
@@ -59,6 +73,7 @@ class SessionConfig:
     target: str | None = None
     marker_config_path: Path | None = None
     marker_id: int | None = None
+    handover_mode: str | None = None
 
     def marker_config(self) -> MarkerConfig:
         """The marker decoder's configuration (shipped default, or the file), with the
@@ -75,6 +90,9 @@ class Loaded:
 
     table: GestureTable
     coarse: CoarseConfig
+    fine: FineConfig
+    handover: HandoverConfig
+    marker: MarkerConfig
     plan: NavigationPlan
     robot: RobotConfig
 
@@ -84,6 +102,9 @@ class Loaded:
         return cls(
             table=table,
             coarse=load_coarse_config(config.mapping_path, [c.value for c in table.commands]),
+            fine=load_fine_config(config.mapping_path, [c.value for c in FineCommand]),
+            handover=load_handover_config(config.mapping_path),
+            marker=config.marker_config(),
             plan=load_plan(config.plan_path) if config.plan_path else default_plan(),
             robot=(
                 RobotConfig.from_yaml(config.robot_config_path)
@@ -140,6 +161,44 @@ class _Stats:
     events: list[Event] = field(default_factory=list)
     messages: list[Message] = field(default_factory=list)
     stops: list[Stop] = field(default_factory=list)
+    handovers: list[Handover] = field(default_factory=list)
+
+
+# Stream names (`Driver.streams`) -> the input they feed.
+STREAM_SOURCES = {"hands": Source.GESTURE, "marker": Source.MARKER}
+
+
+def driver_streams(driver: Driver | None) -> tuple[str, ...]:
+    """The streams a driver yields ("hands", "marker"); hands when it does not say."""
+    if driver is None:
+        return ("hands",)
+    streams = getattr(driver, "streams", None)
+    if streams:
+        return tuple(streams)
+    return ("marker",) if getattr(driver, "kind", None) == "marker" else ("hands",)
+
+
+@dataclass
+class Channel:
+    """One input of a session: its decoder and debounced machine, and its mapping.
+
+    Attributes:
+        source: gesture (the hands) or marker.
+        front: decoder + machine on the session's clock.
+        mapper: coarse (gestures, base frame) or fine (marker, tool frame).
+        last_frame: this input's latest frame.
+        last_candidate: what that frame decoded to.
+    """
+
+    source: Source
+    front: FrontEnd | MarkerFrontEnd
+    mapper: CoarseMapper | FineMapper
+    last_frame: Frame | None = None
+    last_candidate: Candidate | MarkerCandidate | None = None
+
+    @property
+    def machine(self) -> DebouncedMachine:
+        return self.front.machine
 
 
 class Session:
@@ -147,6 +206,19 @@ class Session:
 
     Feed frames with `process` (a closed-loop operator does), or let `step`/`run` pull them
     from a driver.
+
+    A session takes one input stream or several (`streams`, by default the driver's):
+    "hands" (gestures, coarse mapping) and "marker" (fine mapping). With both, the
+    two-stage rules of `console.handover` decide which one moves the robot (`owner`).
+
+    Args:
+        config: what a replay depends on besides its recording.
+        driver: where frames come from (opened here).
+        loaded: the configuration files, already read (else read from `config`).
+        observers: read the session after each frame.
+        name: the session's name in its summary.
+        streams: the input streams to expect ("hands", "marker"); default the driver's
+            `streams`, or hands alone.
     """
 
     def __init__(
@@ -157,42 +229,52 @@ class Session:
         loaded: Loaded | None = None,
         observers: Sequence[Observer] = (),
         name: str = "session",
+        streams: Sequence[str] | None = None,
     ) -> None:
         self.config = config or SessionConfig()
         self.loaded = loaded or Loaded.from_config(self.config)
         self.name = name
         self.driver = driver
         self.observers = list(observers)
-        self.source = Source.MARKER if getattr(driver, "kind", None) == "marker" else Source.GESTURE
-        self.front: FrontEnd | MarkerFrontEnd
-        self.mapper: CoarseMapper | FineMapper
-        if self.source is Source.MARKER:
-            # The marker fine-tunes: its 12 commands move and turn the needle in the tool
-            # frame (mapping/fine.py); gestures move it fast in the base frame.
-            self.front = MarkerFrontEnd(
-                self.config.marker_config(), self.config.required_frames, self.config.timeout_s
-            )
-            self.mapper = FineMapper(
-                load_fine_config(self.config.mapping_path, [c.value for c in FineCommand])
-            )
-        else:
-            self.front = FrontEnd(
-                self.loaded.table, self.config.required_frames, self.config.timeout_s
-            )
-            self.mapper = CoarseMapper(self.loaded.coarse)
-        self.decoder = self.front.decoder
-        self.machine = self.front.machine
-        self.plan = self.loaded.plan
-        self.robot = NeedleHolder(self.loaded.robot, self.plan)
         if self.driver is not None:
             # Opened here so that a file that is not a session fails before anything runs,
             # and its header (which may name its target) is known.
             self.driver.open()
+        if streams is None:
+            streams = driver_streams(driver)
+        self.clock = FrameClock()
+        self.channels: dict[Source, Channel] = {}
+        for name_ in streams:
+            source = STREAM_SOURCES.get(name_)
+            if source is None:
+                raise ConsoleError(
+                    f"unknown input stream {name_!r}; known: {', '.join(STREAM_SOURCES)}"
+                )
+            self.channels[source] = self._channel(source)
+        if not self.channels:
+            raise ConsoleError("a session needs at least one input stream")
+        # One input: every frame is its own (the per-frame fast path).
+        self._only = next(iter(self.channels.values())) if len(self.channels) == 1 else None
+        self.handover_config = self.loaded.handover
+        self.handover_mode = self.handover_config.mode
+        if self.config.handover_mode is not None:
+            try:
+                self.handover_mode = HandoverMode(self.config.handover_mode)
+            except ValueError:
+                raise ConsoleError(
+                    f"handover mode must be one of {', '.join(m.value for m in HandoverMode)}, "
+                    f"not {self.config.handover_mode!r}"
+                ) from None
+        first = next(iter(self.channels))
+        wanted = Source(self.handover_mode.value) if self.handover_mode.value != "auto" else first
+        self.owner: Source = wanted if wanted in self.channels else first
+        self.plan = self.loaded.plan
+        self.robot = NeedleHolder(self.loaded.robot, self.plan)
         self.target: Target = self._choose_target()
         self.stats = _Stats()
         self.t_s = 0.0
         self.last_frame: Frame | None = None
-        self.last_candidate: Candidate | None = None
+        self.last_candidate: Candidate | MarkerCandidate | None = None
         self.estopped = False
         self.ended = False
         self._summary: dict[str, Any] | None = None
@@ -201,6 +283,50 @@ class Session:
         self._last_status = RobotStatus.OK
         self._frames: Iterator[Frame] | None = None
         self._wall_start: float | None = None
+
+    def _channel(self, source: Source) -> Channel:
+        c = self.config
+        if source is Source.MARKER:
+            # The marker fine-tunes: its 12 commands move and turn the needle in the tool
+            # frame (mapping/fine.py); gestures move it fast in the base frame.
+            front: FrontEnd | MarkerFrontEnd = MarkerFrontEnd(
+                self.loaded.marker, c.required_frames, c.timeout_s, self.clock
+            )
+            return Channel(source, front, FineMapper(self.loaded.fine))
+        front = FrontEnd(self.loaded.table, c.required_frames, c.timeout_s, self.clock)
+        return Channel(source, front, CoarseMapper(self.loaded.coarse))
+
+    # -- the input that moves the robot ---------------------------------------------------
+
+    @property
+    def channel(self) -> Channel:
+        """The input that owns the motion."""
+        return self.channels[self.owner]
+
+    @property
+    def source(self) -> Source:
+        return self.owner
+
+    @property
+    def front(self) -> FrontEnd | MarkerFrontEnd:
+        return self.channel.front
+
+    @property
+    def machine(self) -> DebouncedMachine:
+        return self.channel.front.machine
+
+    @property
+    def decoder(self) -> Any:
+        return self.channel.front.decoder
+
+    @property
+    def mapper(self) -> CoarseMapper | FineMapper:
+        return self.channel.mapper
+
+    @property
+    def two_stage(self) -> bool:
+        """Both gestures and the marker are attached."""
+        return len(self.channels) > 1
 
     # -- set-up -------------------------------------------------------------------------
 
@@ -249,12 +375,23 @@ class Session:
                 self._last_status = self.robot.status
 
     def _map(self, dt_s: float, events: Sequence[Event]) -> TipTwist:
-        """The twist for the coming interval from the engaged command."""
-        engaged = self.machine.engaged
-        if isinstance(self.mapper, FineMapper):
-            edge = any(e.kind is EventKind.ENGAGE for e in events)
-            return self.mapper.update(engaged, dt_s, engaged_now=edge)
-        return self.mapper.update(engaged, dt_s)
+        """The twist for the coming interval from the owner's engaged command."""
+        ch = self.channel
+        engaged = ch.machine.engaged
+        if isinstance(ch.mapper, FineMapper):
+            edge = any(e.kind is EventKind.ENGAGE and e.source is ch.source for e in events)
+            return ch.mapper.update(engaged, dt_s, engaged_now=edge)
+        return ch.mapper.update(engaged, dt_s)
+
+    def _channel_of(self, frame: Frame) -> Channel | None:
+        if isinstance(frame, HandFrame):
+            return self.channels.get(Source.GESTURE)
+        if isinstance(frame, MarkerFrame):
+            return self.channels.get(Source.MARKER)
+        stream = getattr(frame, "stream", "")
+        if stream in STREAM_SOURCES:
+            return self.channels.get(STREAM_SOURCES[stream])
+        return self.channel if len(self.channels) == 1 else None
 
     def process(self, frame: Frame) -> list[Event]:
         """Run one frame through the pipeline; returns the events it caused."""
@@ -262,28 +399,98 @@ class Session:
             self._wall_start = time.perf_counter()
         n_before = len(self.stats.events)
         t_prev = self.t_s
-        t = self.front.clock(frame)
-        # A gap longer than the timeout releases at the deadline, not at the next frame.
-        deadline = self.front.timeout_before(t)
-        if deadline is not None:
-            self._advance_robot(deadline)
-            self._emit(self.front.release_on_timeout(t))
-            self.robot.command(self._map(deadline - t_prev, ()))
-            t_prev = deadline
+        t = self.clock.time_of(frame)
+        # A gap longer than a timeout releases at its deadline, not at the next frame.
+        for ch in self.channels.values():
+            deadline = ch.front.timeout_before(t)
+            if deadline is not None:
+                deadline = max(deadline, t_prev)
+                self._advance_robot(deadline)
+                events = ch.front.release_on_timeout(t)
+                self._emit(events)
+                self.robot.command(self._map(deadline - t_prev, events))
+                t_prev = deadline
         self._advance_robot(t)
         self.t_s = t
         self.stats.frames += 1
         if isinstance(frame, RejectedFrame):
             self.stats.rejected += 1
             self.stats.messages.append(Message(t, frame.frame_id, "error", frame.message))
-        cand, events = self.front.feed(frame, Reason.ESTOP if self.estopped else None)
+        ch = self._only or self._channel_of(frame)
+        events = []
+        cand: Candidate | MarkerCandidate | None = None
+        if ch is not None:
+            forced = Reason.ESTOP if self.estopped else None
+            cand, events = ch.front.feed(frame, forced, owner=ch.source is self.owner)
+            ch.last_frame = frame
+            ch.last_candidate = cand
         self.last_frame = frame
         self.last_candidate = cand
         self._emit(events)
         self.robot.command(self._map(t - t_prev, events))
+        if len(self.channels) > 1:
+            self._arbitrate(t)
         for o in self.observers:
             o.on_frame(self)
         return self.stats.events[n_before:]
+
+    # -- two-stage operation --------------------------------------------------------------
+
+    def set_handover_mode(self, mode: HandoverMode | str) -> None:
+        """The operator's switch: auto (by distance), or the input to move the robot."""
+        self.handover_mode = HandoverMode(mode)
+        if len(self.channels) > 1:
+            self._arbitrate(self.t_s)
+
+    def distance_mm(self) -> float:
+        """Tip to the active target [mm] (the tip of the last physics step)."""
+        return tip_error_mm(self.robot.tip_pos_base_m, self.target)
+
+    def _wanted(self, distance_mm: float) -> Source:
+        want = wanted_owner(
+            self.handover_mode, HandoverMode(self.owner.value), distance_mm, self.handover_config
+        )
+        source = Source(want.value)
+        return source if source in self.channels else self.owner
+
+    @property
+    def switch_pending(self) -> bool:
+        """The input that should move the needle (the switch, or in auto mode the tip's
+        distance) is not yet the one that does: its hand-over waits for the outgoing
+        command's release and the needle's rest."""
+        return self.two_stage and self._wanted(self.distance_mm()) is not self.owner
+
+    def _arbitrate(self, t_s: float) -> None:
+        distance = self.distance_mm()
+        want = HandoverMode(self._wanted(distance).value)
+        if want.value == self.owner.value:
+            return
+        out = self.channel
+        if out.machine.engaged is not None:
+            if self.handover_mode is HandoverMode.AUTO:
+                return  # the operator is moving: hand over once they let go
+            self._emit(out.machine.force_release(Reason.HANDOVER, t_s))
+        if not out.mapper.at_rest:
+            return  # its ramp runs down (a jog plays out) first
+        speed = float(np.linalg.norm(self.robot.state().tip_vel_base_m_s))
+        if speed >= REST_SPEED_M_S:
+            return  # and the needle comes to rest
+        new = self.channels[Source(want.value)]
+        new.machine.reset()
+        self.owner = new.source
+        why = "distance" if self.handover_mode is HandoverMode.AUTO else "switch"
+        self.stats.handovers.append(
+            Handover(t_s, out.source.value, new.source.value, why, distance, speed)
+        )
+        self.stats.messages.append(
+            Message(
+                t_s,
+                None,
+                "info",
+                f"hand-over ({why}): {new.source.value} moves the needle now "
+                f"(tip {distance:.1f} mm from {self.target.name})",
+            )
+        )
 
     def open(self) -> None:
         if self.driver is None:
@@ -321,7 +528,10 @@ class Session:
         if self._summary is not None:
             return self._summary
         last_frame_t_s = self.t_s
-        self._emit(self.machine.end(self.t_s))
+        for ch in self.channels.values():
+            self._emit(ch.machine.end(self.t_s))
+            ch.last_frame = None
+            ch.last_candidate = None
         self.last_frame = None
         self.last_candidate = None
         t, dt = self.robot.t_s, SETTLE_STEP_S
@@ -348,8 +558,9 @@ class Session:
         until `clear_emergency_stop`."""
         self.estopped = True
         self.robot.emergency_stop()
-        self.mapper.reset()
-        self._emit(self.machine.emergency_stop(self.t_s))
+        for ch in self.channels.values():
+            ch.mapper.reset()
+            self._emit(ch.machine.emergency_stop(self.t_s))
         self.stats.messages.append(Message(self.t_s, None, "warning", "emergency stop"))
         self.stats.stops.append(Stop(self.t_s, "estop", "emergency stop"))
 
@@ -403,6 +614,8 @@ class Session:
             "settled": self.settled,
             "settle_s": round(self.settle_s, 3),
             "stops": [x.to_json() for x in self.stats.stops],
+            "inputs": [c.value for c in self.channels],
+            "handovers": [h.to_json() for h in self.stats.handovers],
             "messages": [m.to_json() for m in self.stats.messages],
             "wall_s": round(wall, 4),
         }

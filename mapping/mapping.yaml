@@ -65,3 +65,15 @@ fine:
     yaw-:   {rotate: [0, -1, 0]}
     roll+:  {rotate: [0, 0, 1]}
     roll-:  {rotate: [0, 0, -1]}
+
+# Two-stage operation (paper 2.5), when hands and marker are both attached: one input owns
+# the motion at a time. auto: the marker within near_mm of the active target, the gestures
+# beyond far_mm (in between, whoever owns it keeps it). The gesture stage ends within
+# 1.2-4.5 mm of its target (the simulated operator stops correcting an axis within 2 mm),
+# so 5 mm hands over when the gestures are done, and one jog (0.5 mm) can never take the
+# tip back out of the marker's range. A hand-over waits for the outgoing command to be
+# released and the needle to rest; the viewer's switch (gesture / marker) overrides.
+handover:
+  mode: auto
+  near_mm: 5
+  far_mm: 10

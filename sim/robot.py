@@ -659,6 +659,16 @@ class NeedleHolder:
         )
 
     @property
+    def tip_pos_base_m(self) -> npt.NDArray[np.float64]:
+        """(3,) tip position [m] as of the last physics step (cheap: no kinematics run)."""
+        return self.data.site_xpos[self._site].copy()
+
+    @property
+    def tip_rot_base(self) -> npt.NDArray[np.float64]:
+        """(3, 3) tool frame in the base frame (z along the needle) as of the last physics step."""
+        return self.data.site_xmat[self._site].reshape(3, 3).copy()
+
+    @property
     def reference_tip_pos_base_m(self) -> npt.NDArray[np.float64]:
         """(3,) the controller's reference tip position [m]."""
         return self._p_ref.copy()
