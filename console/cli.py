@@ -27,6 +27,12 @@ def _session_options(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--timeout-s", type=float, default=0.25, help="release after this long without frames"
     )
+    g.add_argument(
+        "--handover",
+        choices=["auto", "gesture", "marker"],
+        help="with hands and marker attached: who moves the needle (default: the mapping "
+        "YAML's, auto: the marker near the target)",
+    )
 
 
 def _marker_options(p: argparse.ArgumentParser) -> None:
@@ -50,7 +56,13 @@ def _input_options(p: argparse.ArgumentParser, required: bool) -> None:
         type=Path,
         help="a recorded session file (its header picks the driver)",
     )
-    p.add_argument("--input", metavar="KIND[:ARG]", help="input driver instead of a session file")
+    p.add_argument(
+        "--input",
+        metavar="KIND[:ARG]",
+        action="append",
+        help="input driver instead of a session file; give it twice to attach hands and "
+        "marker together (--input hands:FILE --input marker:0,camera=C.yaml)",
+    )
 
 
 def _add_synth_hands_parser(sub: Any) -> None:
@@ -122,6 +134,34 @@ def _add_synth_markers_parser(sub: Any) -> None:
     p.add_argument("--json", action="store_true", help="print what was written as JSON")
 
 
+def _add_synth_two_stage_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "two-stage",
+        help="gestures to approach, the marker to fine-tune: a closed-loop two-stage session",
+        description="The simulated operator gestures the needle near its target, then "
+        "fine-tunes it with a hand-held ArUco marker in front of a simulated camera. Writes "
+        "one contactless-session file with both streams (hand frames; the marker's image "
+        "corners); replay, measure and serve read it like any session.",
+    )
+    p.add_argument("--out", type=Path, required=True, help="session file to write (.jsonl)")
+    p.add_argument("--plan", type=Path, help="navigation plan YAML (default: shipped)")
+    p.add_argument("--target", help="the plan target to reach (default: the plan's first)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--hand-size", type=float, default=1.0, help="hand scale, 0.8 (small) .. 1.2 (large)"
+    )
+    p.add_argument("--reaction-delay-s", type=float, default=0.25, help="operator's reaction delay")
+    p.add_argument(
+        "--tremor-mm", type=float, default=0.5, help="hand tremor holding the marker [mm]"
+    )
+    p.add_argument("--tremor-deg", type=float, default=0.3, help="its rotational tremor [deg]")
+    p.add_argument("--camera-rate-hz", type=float, default=30.0, help="camera frame rate")
+    p.add_argument(
+        "--corner-noise-px", type=float, default=0.08, help="detector corner noise sd [px]"
+    )
+    p.add_argument("--json", action="store_true", help="print what was made as JSON")
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog=PROG,
@@ -164,6 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
     ssub = p.add_subparsers(dest="synth_kind", required=True, metavar="KIND")
     _add_synth_hands_parser(ssub)
     _add_synth_markers_parser(ssub)
+    _add_synth_two_stage_parser(ssub)
 
     p = sub.add_parser("sim", help="simulation utilities")
     simsub = p.add_subparsers(dest="sim_cmd", required=True, metavar="COMMAND")
@@ -288,6 +329,7 @@ def _session_config(args: argparse.Namespace):
         target=args.target,
         marker_config_path=getattr(args, "marker_config", None),
         marker_id=getattr(args, "marker_id", None),
+        handover_mode=getattr(args, "handover", None),
     )
 
 
@@ -313,12 +355,47 @@ def _marker_overrides(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _driver(args: argparse.Namespace):
+    driver, name = _open_driver(args)
+    # The decoder's options need a marker stream; the camera's need a marker driver.
+    streams = getattr(driver, "streams", ("hands",))
+    camera_opts = [
+        o
+        for o, v in (("--camera", "camera"), ("--marker-length-mm", "marker_length_mm"))
+        if getattr(args, v, None) is not None
+    ]
+    decoder_opts = [
+        o
+        for o, v in (("--marker-id", "marker_id"), ("--marker-config", "marker_config"))
+        if getattr(args, v, None) is not None
+    ]
+    has_camera = driver.kind == "marker" or any(
+        getattr(d, "kind", None) == "marker" for d in getattr(driver, "drivers", ())
+    )
+    if camera_opts and not has_camera:
+        raise ConsoleError(
+            f"{' and '.join(camera_opts)} {'is' if len(camera_opts) == 1 else 'are'} for a "
+            "marker camera, video or image folder "
+            f"(a recorded session has its own): {PROG} {_MARKER_USAGE}"
+        )
+    if decoder_opts and "marker" not in streams:
+        raise ConsoleError(
+            f"{' and '.join(decoder_opts)} {'needs' if len(decoder_opts) == 1 else 'need'} "
+            "marker input (--input marker, or a session "
+            f"with a marker stream): {PROG} {_MARKER_USAGE}"
+        )
+    return driver, name
+
+
+def _open_driver(args: argparse.Namespace):
     import inputs
     import recordings
 
     overrides = _marker_overrides(args)
-    marker_only = overrides or getattr(args, "marker_config", None) is not None
-    if args.input and args.input.strip() == "marker":
+    specs: list[str] = list(args.input or [])
+    if len(specs) > 1:
+        return _merged_driver(args, specs, overrides)
+    spec = specs[0] if specs else None
+    if spec and spec.strip() == "marker":
         # `--input marker`: the positional argument is the source (video, folder, camera).
         from inputs.marker.driver import MarkerDriver, MarkerSourceConfig
 
@@ -331,25 +408,43 @@ def _driver(args: argparse.Namespace):
             )
         source = str(args.session)
         return MarkerDriver(MarkerSourceConfig(source, **overrides)), f"marker:{source}"
-    if args.input and args.session:
+    if spec and args.session:
         raise ConsoleError("give either a session file or --input, not both")
-    if args.input:
-        driver = inputs.create(args.input)
-        if marker_only and driver.kind != "marker":
-            raise ConsoleError(
-                "--camera, --marker-length-mm, --marker-id and --marker-config are for "
-                f"marker input only: {PROG} {_MARKER_USAGE}"
-            )
-        if overrides:
-            driver = inputs.create(args.input, **overrides)
-        return driver, args.input
-    if marker_only:
-        raise ConsoleError(
-            "--camera, --marker-length-mm, --marker-id and --marker-config need --input "
-            f"marker: {PROG} {_MARKER_USAGE}"
-        )
+    if spec:
+        driver = inputs.create(spec)
+        if overrides and driver.kind == "marker":
+            driver = inputs.create(spec, **overrides)
+        return driver, spec
     path = args.session or recordings.DEFAULT_SESSION
     return inputs.for_file(path), Path(path).stem
+
+
+def _merged_driver(args: argparse.Namespace, specs: list[str], overrides: dict[str, Any]):
+    """Several `--input`s attached together (hands and marker: two-stage operation)."""
+    import inputs
+    from inputs.registry import parse_spec
+    from inputs.streams import MergedDriver
+
+    if args.session is not None:
+        raise ConsoleError("give either a session file or --input, not both")
+    drivers = []
+    for spec in specs:
+        kind, _ = parse_spec(spec)
+        if kind == "marker" and ":" not in spec:
+            raise ConsoleError(
+                "with several --input, give the marker as --input marker:SOURCE,camera=C.yaml"
+            )
+        driver = inputs.create(spec)
+        if overrides and driver.kind == "marker":
+            driver = inputs.create(spec, **overrides)
+        drivers.append(driver)
+    streams = [s for d in drivers for s in getattr(d, "streams", ("hands",))]
+    if len(set(streams)) != len(streams):
+        raise ConsoleError(
+            f"--input: two inputs give the same stream ({', '.join(streams)}); attach at "
+            "most one hand input and one marker input"
+        )
+    return MergedDriver(drivers), " + ".join(specs)
 
 
 def _make_session(args: argparse.Namespace, observers=()):
@@ -400,6 +495,11 @@ def _print_summary(s: dict[str, Any]) -> None:
     print(f"max tip speed      {s['max_tip_speed_m_s']:.3f} m/s")
     print(f"max joint speed    {100 * s['max_joint_speed_ratio']:.1f} % of limit")
     print(f"robot status       {s['robot_status']}")
+    for h in s.get("handovers", []):
+        print(
+            f"hand-over          t={h['t']:.3f} s  {h['from']} -> {h['to']} ({h['why']}, "
+            f"tip {h['distance_mm']:.1f} mm from target)"
+        )
 
 
 def cmd_decode(args: argparse.Namespace) -> int:
@@ -463,6 +563,10 @@ def cmd_synth(args: argparse.Namespace) -> int:
         from console import synth_markers
 
         return synth_markers.run(args)
+    if args.synth_kind == "two-stage":
+        from console import synth_two_stage
+
+        return synth_two_stage.run(args)
     from console import synth
 
     return synth.run(args)

@@ -58,7 +58,7 @@ MOVE_M = 0.030
 TURN_DEG = 30.0
 
 # A marker facing the camera: its +z (out of the print) toward the camera, +y up.
-_FACING = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
+FACING = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])
 # Where a lost frame's marker is rendered: in front of the camera, far outside its view.
 _OFF_SCREEN_TVEC_M = np.array([1.0e3, 0.0, 1.0])
 
@@ -92,20 +92,23 @@ def _vec3(v: npt.ArrayLike, field: str) -> tuple[float, float, float]:
     return (float(a[0]), float(a[1]), float(a[2]))
 
 
-def _rot(rvec: npt.ArrayLike) -> npt.NDArray[np.float64]:
+def rotation_matrix(rvec: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """(3, 3) rotation of a (3,) Rodrigues vector [rad]."""
     return np.asarray(
         cv2.Rodrigues(np.asarray(rvec, dtype=np.float64).reshape(3, 1))[0], dtype=np.float64
     )
 
 
-def _rvec(r: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-    return np.asarray(cv2.Rodrigues(r)[0], dtype=np.float64).reshape(3)
+def rotation_vector(r: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """(3,) Rodrigues vector [rad] of a (3, 3) rotation."""
+    return np.asarray(cv2.Rodrigues(np.ascontiguousarray(r))[0], dtype=np.float64).reshape(3)
 
 
-def _axis_rot(axis: int, angle_rad: float) -> npt.NDArray[np.float64]:
+def axis_rotation(axis: int, angle_rad: float) -> npt.NDArray[np.float64]:
+    """(3, 3) rotation by `angle_rad` about the x (0), y (1) or z (2) axis."""
     v = np.zeros(3)
     v[axis] = angle_rad
-    return _rot(v)
+    return rotation_matrix(v)
 
 
 def minimum_jerk(u: float) -> float:
@@ -205,15 +208,19 @@ class MarkerScript:
         a, b = kfs[i - 1], kfs[i]
         s = minimum_jerk((t_s - a.t_s) / (b.t_s - a.t_s))
         ta, tb = np.array(a.tvec_m), np.array(b.tvec_m)
-        ra = _rot(a.rvec)
-        step = _rvec(ra.T @ _rot(b.rvec))  # in the marker's own frame
-        return _rvec(ra @ _rot(s * step)), ta + s * (tb - ta)
+        ra = rotation_matrix(a.rvec)
+        step = rotation_vector(ra.T @ rotation_matrix(b.rvec))  # in the marker's own frame
+        return rotation_vector(ra @ rotation_matrix(s * step)), ta + s * (tb - ta)
 
 
 def neutral_rvec(tilt_deg: tuple[float, float] = NEUTRAL_TILT_DEG) -> npt.NDArray[np.float64]:
     """(3,) rvec of a marker facing the camera (+y up), tilted about its own x, then y [rad]."""
-    r = _FACING @ _axis_rot(0, math.radians(tilt_deg[0])) @ _axis_rot(1, math.radians(tilt_deg[1]))
-    return _rvec(r)
+    r = (
+        FACING
+        @ axis_rotation(0, math.radians(tilt_deg[0]))
+        @ axis_rotation(1, math.radians(tilt_deg[1]))
+    )
+    return rotation_vector(r)
 
 
 # The twelve single-axis moves, in `console.commands.FineCommand` order: (name, kind,
@@ -256,15 +263,15 @@ def all_commands_script(
         move_m: translation of the x, y, z moves [m].
         turn_deg: rotation of the pitch, roll, yaw moves [deg].
     """
-    r_n = _rot(neutral_rvec())
-    rv_n = _rvec(r_n)
+    r_n = rotation_matrix(neutral_rvec())
+    rv_n = rotation_vector(r_n)
     t_n = np.array([0.0, 0.0, distance_m])
     segments: list[Segment] = [Segment(still_s, rv_n, t_n)]
     for _, kind, axis, sign in ALL_COMMAND_MOVES:
         if kind == "move":
             rv, tv = rv_n, t_n + sign * move_m * np.eye(3)[axis]
         else:
-            rv, tv = _rvec(r_n @ _axis_rot(axis, sign * math.radians(turn_deg))), t_n
+            rv, tv = rotation_vector(r_n @ axis_rotation(axis, sign * math.radians(turn_deg))), t_n
         segments += [
             Segment(move_s, rv, tv),
             Segment(hold_s, rv, tv),
@@ -430,7 +437,7 @@ def synthesize_markers(
         rvec, tvec_m = script.pose_at(t_s)
         wobble = amp * np.sin(2.0 * math.pi * tremor_hz * t_s + tremor_phase)
         tvec_m = tvec_m + wobble[:3]
-        rvec = _rvec(_rot(rvec) @ _rot(wobble[3:]))
+        rvec = rotation_vector(rotation_matrix(rvec) @ rotation_matrix(wobble[3:]))
         # Draw in a fixed order every frame, so losses do not shift the noise.
         visible = bool(rng.random() >= cfg.lost_frame_probability)
         gain = 1.0 + cfg.lighting_drift * math.sin(
@@ -449,7 +456,7 @@ def synthesize_markers(
                 camera,
                 cfg.marker_id,
                 cfg.marker_length_m,
-                rvec if visible else _rvec(_FACING),
+                rvec if visible else rotation_vector(FACING),
                 tvec_m if visible else _OFF_SCREEN_TVEC_M,
                 render,
             )
