@@ -161,6 +161,10 @@ class Player:
             new.emergency_stop()
         if new.target.name != old.target.name:
             new.set_target(old.target.name)
+        # Nor is it a change of mind: the operator's switch (auto, gesture, marker) stays.
+        mode = getattr(old, "handover_mode", None)
+        if mode is not None and getattr(new, "handover_mode", mode) != mode:
+            new.set_handover_mode(mode)
         self._close_driver(old)
         self._session = new
         self._generation += 1

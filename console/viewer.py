@@ -1,7 +1,8 @@
 """The web viewer: the robot, the phantom and its plan, the tip trail, hands and controls.
 
 An observer: it reads the session after the player has stepped it and never steers it,
-except through the operator's own controls (play, speed, target, emergency stop).
+except through the operator's own controls (play, speed, target, emergency stop, the
+marker's neutral pose, and in a two-stage session the switch of who moves the needle).
 
 The scene is built once from the MuJoCo model (one mesh per geom, from its type and
 size) and then only poses, values and texts that changed are sent: every viser message
@@ -18,7 +19,7 @@ import time
 import traceback
 from collections import deque
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import cv2
 import mujoco
@@ -30,10 +31,13 @@ from console.clock import WallClock
 from console.commands import Source
 from console.decode.marker import STATUS_NAMES
 from console.errors import ConsoleError
+from console.frontend import MarkerFrontEnd
+from console.handover import HandoverMode
 from console.player import SPEED_MAX, SPEED_MIN, Player, SessionFactory
+from inputs.marker.driver import DEFAULT_MARKER_LENGTH_M
 
 if TYPE_CHECKING:
-    from console.session import Session
+    from console.session import Channel, Session
     from sim.command import RobotState
 
 UPDATE_HZ = 30.0
@@ -71,6 +75,12 @@ MARKER_IMAGE_MAX_WIDTH_PX = 320
 MARKER_IMAGE_JPEG_QUALITY = 75
 MARKER_OUTLINE_BGR = (0, 255, 0)
 MARKER_AMBIGUOUS_BGR = (0, 0, 255)
+# Without camera images (a recorded session holds the corners only) the marker is drawn
+# on a plain canvas of the camera's image size.
+MARKER_CANVAS_GREY = 128
+
+# The two-stage switch: who moves the needle (`console.handover.HandoverMode` values).
+HANDOVER_CHOICES = tuple(m.value for m in HandoverMode)
 
 EVENTS_SHOWN = 10
 MESSAGES_SHOWN = 5
@@ -229,6 +239,96 @@ def format_neutral(decoder: Any) -> str:
     return f"neutral: held still {decoder.still_count}/{decoder.config.still_frames}"
 
 
+def format_owner(owner: Any, distance_mm: float, target_name: str, pending: bool = False) -> str:
+    """ "marker · 3.2 mm from T1", with " (switch pending)" while a hand-over waits.
+
+    Args:
+        owner: the input that moves the needle (a `Source`, or its name).
+        distance_mm: tip to the active target [mm].
+        target_name: the active target's name.
+        pending: the wanted owner is not the owner yet (the outgoing input is still
+            engaged, or its mapping has not come to rest).
+    """
+    text = f"{getattr(owner, 'value', owner)} · {distance_mm:.1f} mm from {target_name}"
+    return f"{text} (switch pending)" if pending else text
+
+
+def switch_pending(session: Session) -> bool:
+    """True while the input that should move the needle (the switch, or in auto mode the
+    tip's distance) is not the one that does."""
+    return bool(session.switch_pending)
+
+
+class MarkerView(NamedTuple):
+    """Where the marker panel reads from, found on a session's driver.
+
+    Attributes:
+        images: the driver whose `last_image` is the marker camera's latest image (the
+            session's driver, or one of a merged driver's `drivers`); None when there are
+            no images (a recorded session holds the marker corners only).
+        camera: the camera model (`CameraModel`), None if no driver has one.
+        marker_length_m: side of the marker's black square [m].
+    """
+
+    images: Any
+    camera: Any
+    marker_length_m: float
+
+
+def _driver_tree(driver: Any) -> list[Any]:
+    """The driver, then (depth first) the sub-drivers of a driver that merges several."""
+    out: list[Any] = []
+    seen: set[int] = set()
+
+    def walk(d: Any) -> None:
+        if d is None or id(d) in seen:
+            return
+        seen.add(id(d))
+        out.append(d)
+        for sub in getattr(d, "drivers", None) or ():
+            walk(sub)
+
+    walk(driver)
+    return out
+
+
+def _length_m(driver: Any) -> float | None:
+    for holder in (driver, getattr(driver, "config", None)):
+        v = getattr(holder, "marker_length_m", None)
+        if isinstance(v, int | float) and not isinstance(v, bool) and v > 0:
+            return float(v)
+    return None
+
+
+def marker_view(driver: Any) -> MarkerView:
+    """Find the marker camera's images, camera model and marker length on `driver` or,
+    for a driver that merges several inputs, on its `drivers` (the first that has each).
+
+    Args:
+        driver: the session's driver (None: nothing found).
+    """
+    tree = _driver_tree(driver)
+    images = next((d for d in tree if hasattr(d, "last_image")), None)
+    camera = next((c for c in (getattr(d, "camera", None) for d in tree) if c is not None), None)
+    length = next((n for n in map(_length_m, tree) if n is not None), DEFAULT_MARKER_LENGTH_M)
+    return MarkerView(images, camera, length)
+
+
+def marker_canvas(camera: Any, frame: Any) -> npt.NDArray[np.uint8] | None:
+    """A plain grey BGR image of the camera's size (else the frame's), to draw a marker
+    on when there is no camera image; None when neither tells a size.
+
+    Args:
+        camera: a `CameraModel` (with `image_width`, `image_height` [px]) or None.
+        frame: a `MarkerFrame` (with `image_width_px`, `image_height_px`) or None.
+    """
+    w = int(getattr(camera, "image_width", 0) or getattr(frame, "image_width_px", 0) or 0)
+    h = int(getattr(camera, "image_height", 0) or getattr(frame, "image_height_px", 0) or 0)
+    if w <= 0 or h <= 0:
+        return None
+    return np.full((h, w, 3), MARKER_CANVAS_GREY, np.uint8)
+
+
 def marker_overlay(
     image_bgr: npt.NDArray[np.uint8],
     frame: Any,
@@ -328,6 +428,7 @@ class Viewer:
         self._generation = -1
         self._last_frame: Any = None
         self._marker_gui = False
+        self._handover_gui = False
         self._image_frame: Any = None
         self._image_sent_s = -np.inf
         self.update_error: str | None = None
@@ -571,7 +672,10 @@ class Viewer:
                 self._trail_done.popleft().remove()
 
     def _update_hands(self, session: Session) -> None:
-        frame = session.last_frame
+        # The hands' own latest frame: in a two-stage session the latest frame of all may
+        # be the marker's, which would hide the hands every other frame.
+        gesture = session.channels.get(Source.GESTURE)
+        frame = gesture.last_frame if gesture is not None else None
         if frame is self._last_frame:
             return
         self._last_frame = frame
@@ -619,6 +723,9 @@ class Viewer:
             self._building = gui.add_text("Building up", "—", disabled=True)
             self._progress = gui.add_progress_bar(0.0)
 
+        if session.two_stage:
+            self._build_handover_gui(session)
+
         with gui.add_folder("Navigation"):
             names = list(session.plan.target_names)
             self._target = gui.add_dropdown("Target", names, initial_value=session.target.name)
@@ -627,7 +734,7 @@ class Viewer:
             self._axis_error = gui.add_text("Axis error", "", disabled=True)
             self._status = gui.add_text("Robot status", "", disabled=True)
 
-        if _is_marker(session):
+        if _marker_channel(session) is not None:
             self._build_marker_gui(session)
 
         with gui.add_folder("Events"):
@@ -635,16 +742,60 @@ class Viewer:
         with gui.add_folder("Messages", expand_by_default=False):
             self._messages = gui.add_markdown("")
 
+    def _build_handover_gui(self, session: Session) -> None:
+        server, _ = self._live()
+        gui = server.gui
+        self._handover_gui = True
+        with gui.add_folder("Hand-over"):
+            self._handover = gui.add_dropdown(
+                "Moves the needle",
+                HANDOVER_CHOICES,
+                initial_value=session.handover_mode.value,
+                hint="auto: the marker near the target, the gestures away from it",
+            )
+            self._handover.on_update(self._on_handover_mode)
+            self._owner = gui.add_text("Owner", "", disabled=True)
+
+    def _on_handover_mode(self, _: Any) -> None:
+        _, player = self._live()
+        mode = str(self._handover.value)
+        if mode not in HANDOVER_CHOICES:  # a browser can send anything
+            return
+        with player.lock:
+            session = player.session
+            # The viewer also sets the dropdown to the session's mode (which calls this):
+            # only a change is the operator's.
+            if session.two_stage and session.handover_mode.value != mode:
+                session.set_handover_mode(mode)
+
+    def _update_handover(self, session: Session) -> None:
+        if not self._handover_gui or not session.two_stage:
+            return
+        # Sent when the session's mode changes (a switch, a restart), not whenever the
+        # dropdown differs: a choice just made in a browser may not have reached the
+        # session yet, and must not be undone.
+        mode = session.handover_mode.value
+        self._send(
+            "handover_mode",
+            (self._generation, mode),
+            lambda _: setattr(self._handover, "value", mode),
+        )
+        owner = format_owner(
+            session.owner, session.distance_mm(), session.target.name, switch_pending(session)
+        )
+        self._set_attr("owner", self._owner, "value", owner)
+
     def _build_marker_gui(self, session: Session) -> None:
         server, _ = self._live()
         gui = server.gui
         self._marker_gui = True
+        has_images = marker_view(session.driver).images is not None
         with gui.add_folder("Marker"):
             self._marker_image = gui.add_image(
                 np.zeros(
                     (3 * MARKER_IMAGE_MAX_WIDTH_PX // 4, MARKER_IMAGE_MAX_WIDTH_PX, 3), np.uint8
                 ),
-                label="Camera",
+                label="Camera" if has_images else "Marker (no camera image)",
                 format="jpeg",
                 jpeg_quality=MARKER_IMAGE_JPEG_QUALITY,
             )
@@ -658,33 +809,41 @@ class Viewer:
     def _on_recapture(self, _: Any) -> None:
         _, player = self._live()
         with player.lock:
-            session = player.session
-            if _is_marker(session):
-                session.front.recapture_neutral()  # type: ignore[union-attr]
+            channel = _marker_channel(player.session)
+            if channel is not None and isinstance(channel.front, MarkerFrontEnd):
+                channel.front.recapture_neutral()
 
     def _update_marker(self, session: Session) -> None:
-        if not self._marker_gui or not _is_marker(session):
+        channel = _marker_channel(session)
+        if not self._marker_gui or channel is None:
             return
-        decoder = session.front.decoder
+        # The marker's own decoder and frame, whichever input moves the needle.
+        decoder = channel.front.decoder
         self._set_attr(
             "marker_status", self._marker_status, "value", format_marker_status(decoder.status)
         )
         self._set_attr("marker_neutral", self._marker_neutral, "value", format_neutral(decoder))
 
-        frame = session.last_frame
+        frame = channel.last_frame
         now = time.monotonic()
         if frame is None or frame is self._image_frame:
             return
         if now - self._image_sent_s < 1.0 / MARKER_IMAGE_HZ:
             return
-        driver = session.driver
-        image = getattr(driver, "last_image", None)
+        view = marker_view(session.driver)
+        if view.images is not None:
+            # A driver that merges inputs reads each one frame ahead, so the marker
+            # driver's image is that of the marker's frame only while that frame is the
+            # session's latest of all (always so with the marker alone).
+            if frame is not session.last_frame:
+                return
+            image = view.images.last_image
+        else:
+            image = marker_canvas(view.camera, frame)
         if image is None:
             return
-        config = getattr(driver, "config", None)
-        length_m = float(getattr(config, "marker_length_m", 0.05)) * 0.5
         self._marker_image.image = marker_overlay(
-            image, frame, getattr(driver, "camera", None), length_m
+            image, frame, view.camera, 0.5 * view.marker_length_m
         )
         self._image_frame = frame
         self._image_sent_s = now
@@ -702,6 +861,10 @@ class Viewer:
         ended = " (end)" if session.ended else ""
         self._set_attr("time", self._time, "value", f"{session.t_s:.2f} s{ended}")
 
+        if session.two_stage:  # the owner's machine: say whose
+            owner = session.owner.value
+            self._set_attr("engaged_label", self._engaged, "label", f"Engaged command ({owner})")
+            self._set_attr("building_label", self._building, "label", f"Building up ({owner})")
         engaged = session.engaged
         self._set_attr(
             "engaged", self._engaged, "value", engaged.value if engaged is not None else "—"
@@ -756,11 +919,13 @@ class Viewer:
             )
             self._update_hands(session)
             self._update_gui(session, state)
+            self._update_handover(session)
             self._update_marker(session)
 
 
-def _is_marker(session: Session) -> bool:
-    return getattr(session, "source", None) is Source.MARKER
+def _marker_channel(session: Session) -> Channel | None:
+    """The session's marker input (one of two in a two-stage session), if it has one."""
+    return session.channels.get(Source.MARKER)
 
 
 def _check_bindable(host: str, port: int) -> None:

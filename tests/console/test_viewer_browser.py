@@ -7,6 +7,7 @@ for the effect, with a bounded timeout. Runs as root in CI, hence --no-sandbox.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import shutil
 import socket
@@ -45,15 +46,23 @@ def wait_until(predicate: Callable[[], bool], timeout_s: float, what: str) -> No
 
 
 @pytest.fixture
-def session_factory(request: pytest.FixtureRequest) -> Callable[[], Any]:
-    """The real pipeline on a recorded session: the shipped one, else a synthetic one."""
-    import inputs
+def session_path(request: pytest.FixtureRequest) -> Path:
+    """A recorded hand session: the shipped one, else a synthetic one."""
     import recordings
-    from console.session import Session, SessionConfig
 
     path: Path = recordings.DEFAULT_SESSION
     if not path.exists():
         path = request.getfixturevalue("all_commands_session")  # tests/conftest.py, in tmp_path
+    return path
+
+
+@pytest.fixture
+def session_factory(session_path: Path) -> Callable[[], Any]:
+    """The real pipeline on a recorded session."""
+    import inputs
+    from console.session import Session, SessionConfig
+
+    path = session_path
 
     def make() -> Session:
         return Session(SessionConfig(), driver=inputs.for_file(path), name=path.stem)
@@ -70,9 +79,9 @@ def viewer(session_factory: Callable[[], Any]) -> Iterator[Viewer]:
         v.stop()
 
 
-@pytest.fixture
-def page(viewer: Viewer) -> Iterator[Any]:
-    """A headless Chromium page with the viewer loaded and its 3D canvas visible."""
+@contextlib.contextmanager
+def _open_page(url: str) -> Iterator[Any]:
+    """A headless Chromium page with `url` loaded and its 3D canvas visible."""
     chromium = shutil.which("chromium")
     if chromium is None:
         pytest.skip("no `chromium` on PATH (Debian package `chromium`); browser test not run")
@@ -84,11 +93,27 @@ def page(viewer: Viewer) -> Iterator[Any]:
         try:
             pg = browser.new_page()
             pg.set_default_timeout(PAGE_TIMEOUT_MS)
-            pg.goto(viewer.url)
+            pg.goto(url)
             pg.locator("canvas").first.wait_for(state="visible")
             yield pg
         finally:
             browser.close()
+
+
+@pytest.fixture
+def page(viewer: Viewer) -> Iterator[Any]:
+    """A headless Chromium page with the viewer loaded and its 3D canvas visible."""
+    with _open_page(viewer.url) as pg:
+        yield pg
+
+
+def _text_input(page: Any, label: str) -> Any:
+    """A read-only text's input, found by its label's row (viser's label points at no
+    input: its `for` is not the input's id)."""
+    return page.locator(
+        f"xpath=//label[text()='{label}']"
+        "/ancestor::div[contains(@class, 'mantine-Flex-root')][1]//input"
+    )
 
 
 def test_play_button_starts_the_replay_on_the_server(viewer: Viewer, page: Any) -> None:
@@ -146,16 +171,53 @@ def test_robot_status_shows_the_last_stop_after_the_robot_is_ok_again(
     wait_until(lambda: player.session.estopped, EFFECT_TIMEOUT_S, "the session to be e-stopped")
     page.get_by_role("button", name="Clear e-stop").click()
     wait_until(lambda: not player.session.estopped, EFFECT_TIMEOUT_S, "the e-stop to clear")
-    # viser's label points at no input (its `for` is not the input's id): find the row.
-    status = page.locator(
-        "xpath=//label[text()='Robot status']"
-        "/ancestor::div[contains(@class, 'mantine-Flex-root')][1]//input"
-    )
+    status = _text_input(page, "Robot status")
     wait_until(
         lambda: status.input_value().startswith("ok — last stop at 0.00 s: emergency stop"),
         EFFECT_TIMEOUT_S,
         "the page's robot status to show the cleared emergency stop",
     )
+
+
+def test_two_stage_switch_hands_the_needle_to_the_marker(session_path: Path) -> None:
+    """Hands and marker attached (the marker has sent nothing yet): the switch is on the
+    page, and choosing "marker" there makes the marker move the needle on the server."""
+    import inputs
+    from console.commands import Source
+    from console.handover import HandoverMode
+    from console.session import Session, SessionConfig
+
+    def two_stage() -> Session:
+        return Session(
+            SessionConfig(),
+            driver=inputs.for_file(session_path),
+            name="two-stage",
+            streams=("hands", "marker"),
+        )
+
+    with Viewer(two_stage, host="127.0.0.1", port=0, paused=True) as v, _open_page(v.url) as pg:
+        player = v.player
+        assert player is not None and player.session.two_stage
+        assert player.session.owner is Source.GESTURE
+        owner = _text_input(pg, "Owner")
+        wait_until(
+            lambda: owner.input_value().startswith("gesture · "),
+            EFFECT_TIMEOUT_S,
+            "the page to show that the gestures move the needle",
+        )
+        pg.get_by_label("Moves the needle").first.click()
+        pg.get_by_role("option", name="marker", exact=True).click()
+        wait_until(
+            lambda: player.session.handover_mode is HandoverMode.MARKER,
+            EFFECT_TIMEOUT_S,
+            "the session's switch to be set to marker",
+        )
+        assert player.session.owner is Source.MARKER  # nothing engaged: at once
+        wait_until(
+            lambda: owner.input_value().startswith("marker · "),
+            EFFECT_TIMEOUT_S,
+            "the page to show that the marker moves the needle",
+        )
 
 
 # -- without a browser -----------------------------------------------------------------------
