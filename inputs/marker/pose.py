@@ -58,12 +58,31 @@ def marker_object_points_m(marker_length_m: float) -> npt.NDArray[np.float64]:
     return np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]], dtype=np.float64)
 
 
+def _quaternion(rvec: npt.ArrayLike) -> tuple[float, float, float, float]:
+    """(w, x, y, z) unit quaternion of a Rodrigues vector."""
+    x, y, z = (float(v) for v in np.asarray(rvec, dtype=np.float64).reshape(3))
+    theta = math.sqrt(x * x + y * y + z * z)
+    if theta < 1e-12:
+        return 1.0, 0.0, 0.0, 0.0
+    k = math.sin(0.5 * theta) / theta
+    return math.cos(0.5 * theta), x * k, y * k, z * k
+
+
 def rotation_angle_deg(rvec_a: npt.ArrayLike, rvec_b: npt.ArrayLike) -> float:
-    """Angle of the rotation that takes orientation `rvec_a` to `rvec_b` [deg]."""
-    ra = cv2.Rodrigues(np.asarray(rvec_a, dtype=np.float64))[0]
-    rb = cv2.Rodrigues(np.asarray(rvec_b, dtype=np.float64))[0]
-    # The norm of the relative rotation vector: exact near 0, where acos of the trace is not.
-    return math.degrees(float(np.linalg.norm(cv2.Rodrigues(ra.T @ rb)[0])))
+    """Angle of the rotation that takes orientation `rvec_a` to `rvec_b` [deg].
+
+    From the relative quaternion conj(q_a) q_b as 2 atan2(|vector part|, |scalar part|):
+    exact near 0 (where acos of a trace is not), and a few plain float operations where
+    three Rodrigues conversions cost ten times more (the tracker calls it four times a
+    marker a frame).
+    """
+    aw, ax, ay, az = _quaternion(rvec_a)
+    bw, bx, by, bz = _quaternion(rvec_b)
+    w = aw * bw + ax * bx + ay * by + az * bz
+    x = aw * bx - ax * bw - ay * bz + az * by
+    y = aw * by + ax * bz - ay * bw - az * bx
+    z = aw * bz - ax * by + ay * bx - az * bw
+    return math.degrees(2.0 * math.atan2(math.sqrt(x * x + y * y + z * z), abs(w)))
 
 
 def estimate_pose(
