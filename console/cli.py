@@ -159,6 +159,13 @@ def _add_synth_two_stage_parser(sub: Any) -> None:
     p.add_argument(
         "--corner-noise-px", type=float, default=0.08, help="detector corner noise sd [px]"
     )
+    p.add_argument(
+        "--video",
+        type=Path,
+        help="also render what the camera saw to this video (.mkv FFV1 lossless, .avi MJPG) "
+        "or image folder, with its calibration and ground truth beside it (~0.5 MB a "
+        "frame lossless at 640x480)",
+    )
     p.add_argument("--json", action="store_true", help="print what was made as JSON")
 
 

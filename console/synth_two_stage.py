@@ -37,6 +37,7 @@ from inputs.hands.synth import HandStream, SynthConfig
 from inputs.marker.camera import CameraModel
 from inputs.marker.corners import DECIMALS, CornersObserver, corners_header_json
 from inputs.marker.render import project_corners_px
+from inputs.marker.synth import MarkerSynthConfig, RecordedPoses, write_marker_session
 from inputs.streams import SessionStreamsWriter
 
 GENERATOR = "contactless synth two-stage"
@@ -91,8 +92,15 @@ def two_stage(
     camera_config: CameraSynthConfig,
     config: SessionConfig,
     name: str | None = None,
+    video: Path | None = None,
 ) -> dict[str, Any]:
     """Run both stages of the simulated operator through the pipeline and record them.
+
+    Args:
+        video: also render what the camera saw (the marker at the poses the operator held,
+            through `inputs.marker.synth`: perspective warp onto a background, blur,
+            noise, lighting drift) to this video (.mkv lossless, .avi MJPG) or image
+            folder, with its calibration and ground truth beside it.
 
     Returns:
         The session's summary (what replaying `out` gives), plus `moves` (gestures),
@@ -121,6 +129,7 @@ def two_stage(
 
     t0_us = hands.start_timestamp_us
     marker_index = 0
+    held: list[tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]] | None] = []
     switched = False
     stage2_s: float | None = None  # when it put its hands down and took the marker
     marker_owns_since: float | None = None
@@ -210,6 +219,7 @@ def two_stage(
                     switched = True
                 pose = mop.pose(t_s, target_m, direction)
                 detections: list[tuple[int, npt.NDArray[np.float64]]] = []
+                held.append(None)
                 if pose is not None:
                     corners = project_corners_px(
                         camera, camera_config.marker_length_m, pose[0], pose[1]
@@ -218,6 +228,7 @@ def two_stage(
                     if _in_view(corners, camera.image_width, camera.image_height):
                         # Rounded as the file keeps them: what a replay will see.
                         detections.append((camera_config.marker_id, np.round(corners, DECIMALS)))
+                        held[-1] = pose
                 marker_frame = observer.observe(
                     marker_index,
                     marker_us,
@@ -235,6 +246,30 @@ def two_stage(
             if t_s > gestures.max_duration_s + marker.max_duration_s + 10.0:
                 break
     summary = session.finish()
+    if video is not None:
+        written = write_marker_session(
+            video,
+            RecordedPoses(camera_config.rate_hz, tuple(held), name=f"two-stage {target.name}"),
+            MarkerSynthConfig(
+                rate_hz=camera_config.rate_hz,
+                width=camera_config.width,
+                height=camera_config.height,
+                hfov_deg=camera_config.hfov_deg,
+                marker_id=camera_config.marker_id,
+                dictionary=camera_config.dictionary,
+                marker_length_m=camera_config.marker_length_m,
+                tremor_mm=0.0,  # the operator's own tremor is in the poses
+                tremor_deg=0.0,
+                seed=camera_config.seed,
+            ),
+            header_extra={"generator": GENERATOR, "session": out.name},
+        )
+        summary["video"] = {
+            "images": str(written.images),
+            "camera": str(written.camera),
+            "frames": written.frames,
+            "bytes": written.bytes,
+        }
     summary["moves"] = gop.moves
     summary["jogs"] = mop.jogs
     summary["missed"] = mop.missed
@@ -275,6 +310,7 @@ def run(args: Any) -> int:
             seed=args.seed, rate_hz=args.camera_rate_hz, corner_noise_px=args.corner_noise_px
         ),
         config,
+        video=args.video,
     )
     info = {
         "out": str(args.out),
@@ -288,6 +324,13 @@ def run(args: Any) -> int:
         "jogs": result["jogs"],
         "bytes": args.out.stat().st_size,
     }
+    if "video" in result:
+        v = result["video"]
+        info["video"] = v["images"]
+        info["decode"] = (
+            f"contactless decode {v['images']} --input marker --camera {v['camera']} "
+            f"--marker-length-mm {1e3 * CameraSynthConfig().marker_length_m:g}"
+        )
     if args.json:
         print(json.dumps(info))
     else:

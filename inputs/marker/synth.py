@@ -284,6 +284,59 @@ def all_commands_script(
 BUILTIN_SCRIPTS = {"all-commands": all_commands_script}
 
 
+@dataclass(frozen=True, eq=False)
+class RecordedPoses:
+    """A marker's pose frame by frame, as someone held it (the simulated operator of a
+    two-stage session): one entry per camera frame, None while it is out of view.
+
+    Attributes:
+        rate_hz: frame rate [Hz]; entry i is at t = i / rate_hz.
+        poses: per frame, (rvec (3,) [rad], tvec_m (3,) [m]) in the camera frame, or None.
+        name: what to call it in files and messages.
+
+    Raises:
+        InputError: no frame, a rate not > 0, or a pose that is not 3 finite numbers.
+    """
+
+    rate_hz: float
+    poses: tuple[tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]] | None, ...]
+    name: str = "recorded"
+
+    def __post_init__(self) -> None:
+        if not self.poses:
+            raise InputError("no frame", field="poses")
+        if not 0.0 < self.rate_hz < math.inf:
+            raise InputError(f"must be > 0, got {self.rate_hz!r}", field="rate_hz")
+        poses = []
+        for i, p in enumerate(self.poses):
+            if p is None:
+                poses.append(None)
+                continue
+            r, t = (np.array(_vec3(v, f"poses[{i}]")) for v in p)
+            poses.append((r, t))
+        object.__setattr__(self, "poses", tuple(poses))
+
+    @property
+    def duration_s(self) -> float:
+        return (len(self.poses) - 1) / self.rate_hz
+
+    def _index(self, t_s: float) -> int:
+        return min(len(self.poses) - 1, max(0, round(t_s * self.rate_hz)))
+
+    def visible_at(self, t_s: float) -> bool:
+        return self.poses[self._index(t_s)] is not None
+
+    def pose_at(self, t_s: float) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """The pose of the frame at `t_s` (a frame out of view: the marker off screen)."""
+        p = self.poses[self._index(t_s)]
+        if p is None:
+            return rotation_vector(FACING), _OFF_SCREEN_TVEC_M.copy()
+        return p[0].copy(), p[1].copy()
+
+
+Poses = MarkerScript | RecordedPoses
+
+
 @dataclass(frozen=True)
 class MarkerSynthConfig:
     """The synthetic camera, the marker, and what perturbs them.
@@ -384,7 +437,7 @@ class MarkerSynthConfig:
         """The ideal camera the images are made with (no distortion)."""
         return CameraModel.synthetic(self.width, self.height, self.hfov_deg)
 
-    def frame_count(self, script: MarkerScript) -> int:
+    def frame_count(self, script: Poses) -> int:
         """Frames of `script`: one every 1 / rate_hz from 0 to its end, inclusive."""
         return int(math.floor(script.duration_s * self.rate_hz + 1e-9)) + 1
 
@@ -410,7 +463,7 @@ class SynthMarkerFrame(NamedTuple):
 
 
 def synthesize_markers(
-    script: MarkerScript, config: MarkerSynthConfig | None = None
+    script: Poses, config: MarkerSynthConfig | None = None
 ) -> Iterator[SynthMarkerFrame]:
     """The frames of `script` as the synthetic camera sees them, deterministically.
 
@@ -440,6 +493,8 @@ def synthesize_markers(
         rvec = rotation_vector(rotation_matrix(rvec) @ rotation_matrix(wobble[3:]))
         # Draw in a fixed order every frame, so losses do not shift the noise.
         visible = bool(rng.random() >= cfg.lost_frame_probability)
+        if isinstance(script, RecordedPoses) and not script.visible_at(t_s):
+            visible = False
         gain = 1.0 + cfg.lighting_drift * math.sin(
             2.0 * math.pi * t_s / cfg.lighting_period_s + light_phase
         )
@@ -551,7 +606,7 @@ class _FolderWriter(_Writer):
 
 def write_marker_session(
     out: str | Path,
-    script: MarkerScript,
+    script: Poses,
     config: MarkerSynthConfig | None = None,
     *,
     header_extra: Mapping[str, Any] | None = None,

@@ -111,3 +111,37 @@ def test_bad_synth_options_exit_2_naming_the_option(tmp_path, capsys, option, va
     code = main(["synth", "two-stage", "--out", str(tmp_path / "s.jsonl"), option, value])
     assert code == 2
     assert option in capsys.readouterr().err
+
+
+def test_the_rendered_video_decodes_to_the_same_marker_commands_as_the_corners(tmp_path):
+    """What the shipped files keep (the corners) is what the detector finds in the images."""
+    from inputs.marker.driver import MarkerDriver, MarkerSourceConfig
+
+    out, video = tmp_path / "s.jsonl", tmp_path / "s.avi"
+    summary = two_stage(
+        out,
+        SynthConfig(seed=7),
+        OperatorConfig(seed=7),
+        MarkerOperatorConfig(seed=7),
+        CameraSynthConfig(seed=7, width=480, height=360),
+        SessionConfig(target="T1"),
+        video=video,
+    )
+    assert summary["video"]["frames"] > 100
+    from_video = [
+        (e.frame_id, e.kind.value, e.command.value)
+        for e in decode_events(
+            MarkerDriver(
+                MarkerSourceConfig(
+                    str(video), camera_path=tmp_path / "s_camera.yaml", marker_length_m=0.05
+                )
+            ),
+            SessionConfig(),
+        )
+    ]
+    from_corners = [
+        (e.frame_id, e.kind.value, e.command.value)
+        for e in decode_events(inputs.for_file(out), SessionConfig())
+        if e.source.value == "marker"
+    ]
+    assert from_video and from_video == from_corners
