@@ -145,3 +145,41 @@ def test_the_rendered_video_decodes_to_the_same_marker_commands_as_the_corners(t
         if e.source.value == "marker"
     ]
     assert from_video and from_video == from_corners
+
+
+def test_a_bad_marker_line_is_rejected_naming_it_and_its_command_never_moves_the_needle(
+    recorded, tmp_path
+):
+    path, summary = recorded
+    first = next(e for e in summary["events"] if e["source"] == "marker" and e["event"] == "engage")
+    lines = path.read_text().splitlines()
+    prefix = '{"stream":"marker","frame":{"frame_id":' + f"{first['frame_id']},"
+    (n,) = [i for i, line in enumerate(lines) if line.startswith(prefix)]
+    obj = json.loads(lines[n])
+    obj["frame"]["markers"][0]["corners_px"][2] = ["x", 1.0]
+    lines[n] = json.dumps(obj)
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text("\n".join(lines) + "\n")
+    s = _replay(bad)
+    assert s["rejected_frames"] == 1
+    (msg,) = [m["text"] for m in s["messages"] if m["level"] == "error"]
+    assert f"{bad}:{n + 1}" in msg and "corners_px" in msg
+    engages = [e for e in s["events"] if e["source"] == "marker" and e["event"] == "engage"]
+    assert engages[0]["t"] > first["t"]  # that hold never reached 30 frames in a row
+    assert len(engages) == summary["jogs"] - 1  # ...and every later command still engaged
+    assert s["robot_status"] == "ok"
+
+
+def test_a_session_file_with_a_bad_camera_is_exit_2_naming_file_line_and_field(
+    recorded, tmp_path, capsys
+):
+    path, _ = recorded
+    lines = path.read_text().splitlines()
+    header = json.loads(lines[0])
+    header["streams"]["marker"]["camera"]["camera_matrix"][0][0] = -5
+    lines[0] = json.dumps(header)
+    bad = tmp_path / "bad_camera.jsonl"
+    bad.write_text("\n".join(lines) + "\n")
+    assert main(["replay", str(bad), "--headless"]) == 2
+    err = capsys.readouterr().err
+    assert f"{bad}:1" in err and "camera" in err and "Traceback" not in err
