@@ -5,12 +5,37 @@ from __future__ import annotations
 import abc
 from collections.abc import Iterator
 from types import TracebackType
-from typing import ClassVar
+from typing import ClassVar, Self
 
 from inputs.frames import Frame
 
 
-class Driver(abc.ABC):
+class OpenClose(abc.ABC):
+    """Something opened before use and closed after (a driver, a session writer);
+    `with x:` opens it and closes it on the way out, even on an error."""
+
+    @abc.abstractmethod
+    def open(self) -> object:
+        """Acquire what it holds (a device, a file). Idempotent."""
+
+    @abc.abstractmethod
+    def close(self) -> None:
+        """Release what it holds. Idempotent."""
+
+    def __enter__(self) -> Self:
+        self.open()
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+
+class Driver(OpenClose):
     """Base class of every input: a recording, a device, a generator.
 
     A driver yields typed frames in time order. A frame it cannot use is yielded as a
@@ -39,15 +64,3 @@ class Driver(abc.ABC):
     @property
     def description(self) -> str:
         return self.kind
-
-    def __enter__(self) -> Driver:
-        self.open()
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()

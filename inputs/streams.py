@@ -16,24 +16,31 @@ from __future__ import annotations
 
 import dataclasses
 import heapq
-import json
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from types import TracebackType
-from typing import IO, Any
+from typing import Any
 
 from inputs.driver import Driver
 from inputs.errors import InputError
 from inputs.frames import Frame, HandFrame, MarkerFrame, RejectedFrame, SessionHeader
-from inputs.hands.driver import (
+from inputs.hands.driver import HandLineParser, frame_to_json, header_from_json
+from inputs.header import decode_header, read_header_line
+from inputs.jsonl import (
     DEFAULT_MAX_GAP_S,
-    HandLineParser,
-    compact_json,
-    frame_to_json,
-    header_from_json,
+    BadLine,
+    JsonlFileDriver,
+    JsonlWriter,
+    LineParse,
+    check_header_extra,
+    check_later,
+    check_max_gap_s,
+    check_session_header,
+    json_kind,
+    line_text,
+    loads_line,
+    register_file_driver,
 )
-from inputs.header import MAX_HEADER_BYTES, decode_header, open_session_file
 from inputs.marker.camera import CameraModel
 from inputs.marker.corners import (
     CornersFrame,
@@ -41,12 +48,11 @@ from inputs.marker.corners import (
     CornersLineParser,
     CornersObserver,
     check_marker_frame,
+    check_marker_id,
     corners_frame_to_json,
     corners_header_from_json,
-    create_session_file,
 )
 from inputs.marker.pose import PoseTracker
-from inputs.registry import DriverEntry, register
 
 FORMAT = "contactless-session"
 VERSION = 1
@@ -88,11 +94,8 @@ class StreamsHeader:
 
 
 def _kind(v: Any) -> str:
-    if isinstance(v, dict):
-        return "an object"
-    if isinstance(v, list):
-        return f"a list of {len(v)}"
-    return "null" if v is None else type(v).__name__
+    # This format's messages name a boolean or a string by its type alone.
+    return type(v).__name__ if isinstance(v, bool | str) else json_kind(v)
 
 
 def streams_header_from_json(header: dict[str, Any], path: str | Path) -> StreamsHeader:
@@ -105,18 +108,9 @@ def streams_header_from_json(header: dict[str, Any], path: str | Path) -> Stream
     def bad(reason: str, field: str) -> InputError:
         return InputError(reason, path=path, line=1, field=field)
 
-    if "format" not in header:
-        raise bad(f"header has no 'format'; expected {FORMAT!r}", "format")
-    if header["format"] != FORMAT:
-        raise bad(f"format is {header['format']!r}; this driver reads {FORMAT!r}", "format")
-    version = header.get("version")
-    if type(version) is not int or version != VERSION:
-        raise bad(f"unsupported version {version!r}; this reader supports {VERSION}", "version")
-    if header.get("units") != UNITS:
-        raise bad(f"units are {header.get('units')!r}; expected {UNITS!r}", "units")
-    source = header.get("source")
-    if not isinstance(source, str):
-        raise bad(f"'source' must be a string, got {_kind(source)}", "source")
+    session = check_session_header(
+        header, path, fmt=FORMAT, version=VERSION, units=UNITS, keys=_HEADER_KEYS, kind=_kind
+    )
     streams = header.get("streams")
     if type(streams) is not dict or not streams:
         raise bad(
@@ -142,12 +136,7 @@ def streams_header_from_json(header: dict[str, Any], path: str | Path) -> Stream
         else:
             marker = corners_header_from_json(streams[name], path, prefix)
             stream_headers[name] = marker.header
-    extra = {k: v for k, v in header.items() if k not in _HEADER_KEYS}
-    return StreamsHeader(
-        SessionHeader(format=FORMAT, version=VERSION, units=UNITS, source=source, extra=extra),
-        stream_headers,
-        marker,
-    )
+    return StreamsHeader(session, stream_headers, marker)
 
 
 def parse_streams_header(raw: bytes, path: Path) -> StreamsHeader:
@@ -182,17 +171,11 @@ class SessionStreamsConfig:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "path", Path(self.path))
-        gap = self.max_gap_s
-        if isinstance(gap, bool) or not isinstance(gap, int | float) or not gap > 0.0:
-            raise InputError(
-                f"max_gap_s must be a number of seconds > 0, got {gap!r}", field="max_gap_s"
-            )
-        mid = self.marker_id
-        if mid is not None and (isinstance(mid, bool) or not isinstance(mid, int) or mid < 0):
-            raise InputError(f"must be an integer >= 0 or None, got {mid!r}", field="marker_id")
+        check_max_gap_s(self.max_gap_s)
+        check_marker_id(self.marker_id)
 
 
-class SessionStreamsDriver(Driver):
+class SessionStreamsDriver(JsonlFileDriver[StreamsHeader]):
     """Replays a contactless-session file: the frames of all its streams, in file order.
 
     Each line is parsed by its stream's own line parser (`HandLineParser`,
@@ -219,6 +202,7 @@ class SessionStreamsDriver(Driver):
     kind = "session"
 
     def __init__(self, config: SessionStreamsConfig, *, tracker: PoseTracker | None = None) -> None:
+        super().__init__(config.path)
         self.config = config
         self._tracker = tracker
         self.header: SessionHeader | None = None
@@ -226,9 +210,6 @@ class SessionStreamsDriver(Driver):
         self.camera: CameraModel | None = None
         self.marker_length_m: float | None = None
         self.dictionary: str | None = None
-        self._parsed: StreamsHeader | None = None
-        self._file: IO[bytes] | None = None
-        self._started = False
 
     @property
     def streams(self) -> tuple[str, ...]:
@@ -239,69 +220,24 @@ class SessionStreamsDriver(Driver):
         """
         parsed = self._parsed
         if parsed is None:
-            path = self.config.path
-            with open_session_file(path) as f:
-                parsed = parse_streams_header(f.readline(MAX_HEADER_BYTES), path)
+            parsed = self._parse_header(read_header_line(self.config.path))
             self._set_header(parsed)
         return parsed.streams
 
-    @property
-    def description(self) -> str:
-        return f"session:{self.config.path}"
+    def _parse_header(self, raw: bytes) -> StreamsHeader:
+        return parse_streams_header(raw, self.config.path)
 
-    def _set_header(self, h: StreamsHeader) -> None:
-        self._parsed = h
-        self.header = h.header
-        self.stream_headers = dict(h.stream_headers)
-        if h.marker is not None:
-            self.camera = h.marker.camera
-            self.marker_length_m = h.marker.marker_length_m
-            self.dictionary = h.marker.dictionary
+    def _set_header(self, parsed: StreamsHeader) -> None:
+        super()._set_header(parsed)
+        self.header = parsed.header
+        self.stream_headers = dict(parsed.stream_headers)
+        if parsed.marker is not None:
+            self.camera = parsed.marker.camera
+            self.marker_length_m = parsed.marker.marker_length_m
+            self.dictionary = parsed.marker.dictionary
 
-    def open(self) -> None:
-        """Open the file and check its header.
-
-        Raises:
-            InputError: the file is missing, a folder, unreadable, or not a
-                contactless-session file (then with `line=1` and the field at fault).
-        """
-        if self._file is not None:
-            return
-        path = self.config.path
-        f = open_session_file(path)  # closed in close()
-        try:
-            self._set_header(parse_streams_header(f.readline(MAX_HEADER_BYTES), path))
-        except BaseException:
-            f.close()
-            raise
-        self._file = f
-        self._started = False
-
-    def close(self) -> None:
-        if self._file is not None:
-            self._file.close()
-            self._file = None
-
-    def frames(self) -> Iterator[Frame]:
-        """Frames of every stream in file order; a bad line becomes a `RejectedFrame`.
-
-        Calling it again starts again from the first frame.
-        """
-        if self._started:
-            self.close()
-        self.open()
-        self._started = True
-        f, parsed = self._file, self._parsed
-        if f is None or parsed is None:  # pragma: no cover - open() sets them or raises
-            return
-        reader = _LineReader(self.config, parsed, self._tracker)
-        read = reader.read
-        lineno = 1
-        for raw in f:
-            lineno += 1
-            frame = read(raw, lineno)
-            if frame is not None:
-                yield frame
+    def _line_parser(self, parsed: StreamsHeader) -> LineParse:
+        return _LineReader(self.config, parsed, self._tracker).read
 
 
 class _LineReader:
@@ -341,20 +277,12 @@ class _LineReader:
                 if frame is not None:
                     return self._accept(frame, HANDS, prev)
         try:
-            text = raw.decode("utf-8")
-        except UnicodeDecodeError as e:
-            return self._reject(line, None, f"not UTF-8 text ({e.reason})")
-        if not text or text.isspace():
-            return None
-        try:
-            obj = json.loads(text)
-        except RecursionError:
-            return self._reject(line, None, "not valid JSON: nested too deeply")
-        except ValueError as e:
-            msg = getattr(e, "msg", str(e))
-            col = getattr(e, "colno", None)
-            where = f" at column {col}" if col is not None else ""
-            return self._reject(line, None, f"not valid JSON: {msg}{where}")
+            text = line_text(raw)
+            if text is None:
+                return None
+            obj = loads_line(text)
+        except BadLine as e:
+            return self._reject(line, None, e.reason)
         if type(obj) is not dict:
             return self._reject(
                 line, None, f"expected a JSON object {{stream, frame}} per line, got {_kind(obj)}"
@@ -422,7 +350,7 @@ class _LineReader:
 # --- the writer -----------------------------------------------------------------------
 
 
-class SessionStreamsWriter:
+class SessionStreamsWriter(JsonlWriter[HandFrame | MarkerFrame]):
     """Writes a contactless-session file: the header on entry, then one line per frame.
 
     A hand frame's line is `{"stream":"hands","frame":` + the frame's hand-frames JSON
@@ -449,19 +377,16 @@ class SessionStreamsWriter:
         streams: dict[str, dict[str, Any]],
         header_extra: dict[str, Any] | None = None,
     ) -> None:
-        self.path = Path(path)
-        extra = dict(header_extra or {})
-        clash = sorted(set(extra) & set(_HEADER_KEYS))
-        if clash:
-            raise InputError(f"header_extra may not set {clash}", path=self.path, field=clash[0])
+        path = Path(path)
+        extra = check_header_extra(header_extra, _HEADER_KEYS, path)
         unknown = sorted(set(streams) - set(STREAM_NAMES))
         if unknown:
             raise InputError(
                 f"unknown stream. Known streams: {', '.join(STREAM_NAMES)}",
-                path=self.path,
+                path=path,
                 field=f"streams.{unknown[0]}",
             )
-        self.header: dict[str, Any] = {
+        header: dict[str, Any] = {
             "format": FORMAT,
             "version": VERSION,
             "units": UNITS,
@@ -469,39 +394,10 @@ class SessionStreamsWriter:
             "streams": {name: streams[name] for name in STREAM_NAMES if name in streams},
             **extra,
         }
-        self.streams = streams_header_from_json(self.header, self.path).streams
-        self._file: IO[str] | None = None
+        super().__init__(path, header)
+        self.streams = streams_header_from_json(header, path).streams
         self._last_ts: dict[str, int] = {}
         self._last_any: int | None = None
-        self.frames_written = 0
-
-    def __enter__(self) -> SessionStreamsWriter:
-        self.open()
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
-
-    def open(self) -> IO[str]:
-        """Create the file and write the header (once); returns the open file.
-
-        Raises:
-            InputError: the file cannot be written, naming `path`.
-        """
-        if self._file is None:
-            f = create_session_file(self.path)
-            try:
-                f.write(compact_json(self.header) + "\n")
-            except OSError as e:
-                f.close()
-                raise InputError(f"cannot write: {e.strerror}", path=self.path) from None
-            self._file = f
-        return self._file
 
     def _check(self, stream: str, timestamp_us: int) -> None:
         if stream not in self.streams:
@@ -519,11 +415,9 @@ class SessionStreamsWriter:
             )
 
     def _line(self, stream: str, timestamp_us: int, frame_json: str) -> None:
-        f = self.open()
-        f.write(f'{{"stream":"{stream}","frame":{frame_json}}}\n')
+        self._write_line(f'{{"stream":"{stream}","frame":{frame_json}}}')
         self._last_ts[stream] = timestamp_us
         self._last_any = timestamp_us
-        self.frames_written += 1
 
     def write_hands(self, frame: HandFrame) -> None:
         """Append one hand frame.
@@ -533,17 +427,8 @@ class SessionStreamsWriter:
                 frame or earlier than the previous frame of any stream, or holds a NaN.
         """
         self._check(HANDS, frame.timestamp_us)
-        last = self._last_ts.get(HANDS)
-        if last is not None and frame.timestamp_us <= last:
-            raise InputError(
-                f"timestamp {frame.timestamp_us} us is not after {last} us",
-                path=self.path,
-                field="timestamp_us",
-            )
-        try:
-            text = compact_json(frame_to_json(frame))
-        except ValueError as e:
-            raise InputError(f"hand frame {frame.frame_id}: {e}", path=self.path) from None
+        check_later(frame.timestamp_us, self._last_ts.get(HANDS), self.path)
+        text = self._encode(frame.frame_id, lambda: frame_to_json(frame), "hand frame")
         self._line(HANDS, frame.timestamp_us, text)
 
     def write_marker(self, frame: MarkerFrame) -> None:
@@ -556,10 +441,7 @@ class SessionStreamsWriter:
         """
         self._check(MARKER, frame.timestamp_us)
         check_marker_frame(frame, self.path, self._last_ts.get(MARKER))
-        try:
-            text = compact_json(corners_frame_to_json(frame))
-        except ValueError as e:
-            raise InputError(f"marker frame {frame.frame_id}: {e}", path=self.path) from None
+        text = self._encode(frame.frame_id, lambda: corners_frame_to_json(frame), "marker frame")
         self._line(MARKER, frame.timestamp_us, text)
 
     def write(self, frame: HandFrame | MarkerFrame) -> None:
@@ -568,16 +450,6 @@ class SessionStreamsWriter:
             self.write_hands(frame)
         else:
             self.write_marker(frame)
-
-    def write_all(self, frames: Iterable[HandFrame | MarkerFrame]) -> int:
-        for frame in frames:
-            self.write(frame)
-        return self.frames_written
-
-    def close(self) -> None:
-        if self._file is not None:
-            self._file.close()
-            self._file = None
 
 
 # --- merging separate drivers ---------------------------------------------------------
@@ -684,20 +556,10 @@ class MergedDriver(Driver):
 # --- registration ---------------------------------------------------------------------
 
 
-def _from_arg(arg: str | None) -> SessionStreamsConfig:
-    if not arg:
-        raise InputError("session needs a path: --input session:FILE.jsonl")
-    return SessionStreamsConfig(Path(arg))
-
-
-register(
-    DriverEntry(
-        kind="session",
-        config_cls=SessionStreamsConfig,
-        driver_cls=SessionStreamsDriver,
-        from_arg=_from_arg,
-        file_format=FORMAT,
-        help="replay a multi-stream session (hands and marker on one clock): "
-        "--input session:FILE.jsonl",
-    )
+register_file_driver(
+    "session",
+    SessionStreamsConfig,
+    SessionStreamsDriver,
+    FORMAT,
+    "replay a multi-stream session (hands and marker on one clock): --input session:FILE.jsonl",
 )

@@ -8,21 +8,32 @@ a thorough validator that finds the first offending field and says why.
 
 from __future__ import annotations
 
-import json
 import math
-from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from types import TracebackType
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 
-from inputs.driver import Driver
 from inputs.errors import InputError
-from inputs.frames import Frame, Hand, HandFrame, RejectedFrame, SessionHeader
-from inputs.header import MAX_HEADER_BYTES, decode_header, open_session_file
-from inputs.registry import DriverEntry, register
+from inputs.frames import Hand, HandFrame, RejectedFrame, SessionHeader
+from inputs.header import decode_header
+from inputs.jsonl import (
+    DEFAULT_MAX_GAP_S,
+    BadField,
+    JsonlFileDriver,
+    JsonlWriter,
+    LineParse,
+    LineParser,
+    check_header_extra,
+    check_later,
+    check_max_gap_s,
+    check_session_header,
+    check_ts,
+    json_kind,
+    register_file_driver,
+    ts_fine,
+)
 
 FORMAT = "hand-frames"
 VERSION = 1
@@ -31,12 +42,6 @@ DIGIT_NAMES = ("thumb", "index", "middle", "ring", "pinky")
 BONE_NAMES = ("metacarpal", "proximal", "intermediate", "distal")
 # Normal and direction must be unit and perpendicular within this (writers round to 1e-4).
 UNIT_TOLERANCE = 0.01
-# Largest forward jump of `timestamp_us` after the last accepted frame [s] (default).
-DEFAULT_MAX_GAP_S = 600.0
-# `timestamp_us` is a signed 64-bit integer (LeapC's int64_t) [us].
-_TS_MIN_US = -(1 << 63)
-_TS_MAX_US = (1 << 63) - 1
-
 _NUM_TYPES = frozenset((int, float))
 # Offsets into the flat per-hand array.
 _N_HEAD = 19  # palm position, normal, direction, velocity, wrist (5 x 3), width, conf, grab, pinch
@@ -62,21 +67,7 @@ class HandFileConfig:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "path", Path(self.path))
-        gap = self.max_gap_s
-        if isinstance(gap, bool) or not isinstance(gap, int | float) or not gap > 0.0:
-            raise InputError(
-                f"max_gap_s must be a number of seconds > 0, got {gap!r}", field="max_gap_s"
-            )
-
-
-class _Bad(Exception):
-    """One field of a line is wrong (internal; becomes a RejectedFrame)."""
-
-    def __init__(self, field: str | None, reason: str) -> None:
-        super().__init__(reason)
-        self.field = field
-        self.reason = reason
-        self.obj: Any = None  # the decoded line, when known
+        check_max_gap_s(self.max_gap_s)
 
 
 class _Slow(Exception):
@@ -111,24 +102,9 @@ def header_from_json(header: dict[str, Any], path: str | Path, prefix: str = "")
     Raises:
         InputError: with `line=1` and the field at fault (`prefix` + key).
     """
-
-    def bad(reason: str, field: str) -> InputError:
-        return InputError(reason, path=path, line=1, field=prefix + field)
-
-    if "format" not in header:
-        raise bad(f"header has no 'format'; expected {FORMAT!r}", "format")
-    if header["format"] != FORMAT:
-        raise bad(f"format is {header['format']!r}; this driver reads {FORMAT!r}", "format")
-    version = header.get("version")
-    if type(version) is not int or version != VERSION:
-        raise bad(f"unsupported version {version!r}; this reader supports {VERSION}", "version")
-    if header.get("units") != UNITS:
-        raise bad(f"units are {header.get('units')!r}; expected {UNITS!r}", "units")
-    source = header.get("source")
-    if not isinstance(source, str):
-        raise bad(f"'source' must be a string, got {_kind(source)}", "source")
-    extra = {k: v for k, v in header.items() if k not in _HEADER_KEYS}
-    return SessionHeader(format=FORMAT, version=VERSION, units=UNITS, source=source, extra=extra)
+    return check_session_header(
+        header, path, fmt=FORMAT, version=VERSION, units=UNITS, keys=_HEADER_KEYS, prefix=prefix
+    )
 
 
 _HEADER_KEYS = ("format", "version", "units", "source")
@@ -149,10 +125,7 @@ def hands_header_json(
     Raises:
         InputError: `header_extra` sets one of the fixed keys (naming it).
     """
-    extra = dict(header_extra or {})
-    clash = sorted(set(extra) & set(_HEADER_KEYS))
-    if clash:
-        raise InputError(f"header_extra may not set {clash}", path=path, field=clash[0])
+    extra = check_header_extra(header_extra, _HEADER_KEYS, path)
     return {"format": FORMAT, "version": VERSION, "units": UNITS, "source": source, **extra}
 
 
@@ -376,7 +349,7 @@ def _struct_frame(
     fr = _frame_decoder.decode(text)
     ts = fr.timestamp_us
     raw_hands = fr.hands
-    if len(raw_hands) > 2 or not _ts_fine(ts, last_ts, max_gap_s):
+    if len(raw_hands) > 2 or not ts_fine(ts, last_ts, max_gap_s):
         raise _Slow
     hands = tuple([_struct_hand(h) for h in raw_hands])
     if len(hands) == 2 and (hands[0].type == hands[1].type or hands[0].id == hands[1].id):
@@ -384,99 +357,58 @@ def _struct_frame(
     return HandFrame(frame_id=fr.frame_id, timestamp_us=ts, hands=hands, line=line)
 
 
-class _Malformed(Exception):
-    """The line is not JSON (internal)."""
-
-
-def _parse_text(text: str, line: int, last_ts: int | None, max_gap_s: float) -> HandFrame:
-    """One frame line -> HandFrame; raises _Malformed, or _Bad with `.obj` set."""
-    if ENGINE == "msgspec":
-        try:
-            return _struct_frame(text, line, last_ts, max_gap_s)
-        except _MSGSPEC_ERRORS:
-            pass
-    try:
-        obj = json.loads(text)
-    except RecursionError:
-        raise _Malformed("not valid JSON: nested too deeply") from None
-    except ValueError as e:
-        msg = getattr(e, "msg", str(e))
-        col = getattr(e, "colno", None)
-        where = f" at column {col}" if col is not None else ""
-        raise _Malformed(f"not valid JSON: {msg}{where}") from None
-    try:
-        return _parse_frame(obj, line, last_ts, max_gap_s)
-    except _Bad as bad:
-        bad.obj = obj
-        raise
-
-
 # --- thorough validator ---------------------------------------------------------------
-
-
-def _kind(v: Any) -> str:
-    if v is None:
-        return "null"
-    if isinstance(v, bool):
-        return f"a boolean ({'true' if v else 'false'})"
-    if isinstance(v, str):
-        return f"a string ({v[:20]!r})"
-    if isinstance(v, list):
-        return f"a list of {len(v)}"
-    if isinstance(v, dict):
-        return "an object"
-    return type(v).__name__
 
 
 def _get(obj: dict[str, Any], key: str, path: str) -> Any:
     field = f"{path}.{key}" if path else key
     if key not in obj:
-        raise _Bad(field, "missing")
+        raise BadField(field, "missing")
     return obj[key]
 
 
 def _obj(v: Any, field: str) -> dict[str, Any]:
     if type(v) is not dict:
-        raise _Bad(field, f"expected an object, got {_kind(v)}")
+        raise BadField(field, f"expected an object, got {json_kind(v)}")
     return v
 
 
 def _number(v: Any, field: str, what: str = "") -> float:
     if type(v) not in _NUM_TYPES:
-        raise _Bad(field, f"expected a number{what}, got {_kind(v)}")
+        raise BadField(field, f"expected a number{what}, got {json_kind(v)}")
     try:
         x = float(v)
     except OverflowError:
-        raise _Bad(field, f"number{what} out of range") from None
+        raise BadField(field, f"number{what} out of range") from None
     if not math.isfinite(x):
-        raise _Bad(field, f"not finite{what}: {v!r} (NaN and infinity are not accepted)")
+        raise BadField(field, f"not finite{what}: {v!r} (NaN and infinity are not accepted)")
     return x
 
 
 def _vector(v: Any, field: str) -> list[float]:
     if type(v) is not list:
-        raise _Bad(field, f"expected a list of 3 numbers, got {_kind(v)}")
+        raise BadField(field, f"expected a list of 3 numbers, got {json_kind(v)}")
     if len(v) != 3:
-        raise _Bad(field, f"expected 3 numbers, got {len(v)}")
+        raise BadField(field, f"expected 3 numbers, got {len(v)}")
     return [_number(x, field, f" at component {i}") for i, x in enumerate(v)]
 
 
 def _unit_interval(v: Any, field: str) -> float:
     x = _number(v, field)
     if not 0.0 <= x <= 1.0:
-        raise _Bad(field, f"{x!r} outside [0, 1]")
+        raise BadField(field, f"{x!r} outside [0, 1]")
     return x
 
 
 def _check_hand(h: Any, p: str) -> None:
-    """Raise _Bad for the first thing wrong with hand object `h` at path `p`."""
+    """Raise BadField for the first thing wrong with hand object `h` at path `p`."""
     h = _obj(h, p)
     hid = _get(h, "id", p)
     if type(hid) is not int:
-        raise _Bad(f"{p}.id", f"expected an integer, got {_kind(hid)}")
+        raise BadField(f"{p}.id", f"expected an integer, got {json_kind(hid)}")
     typ = _get(h, "type", p)
     if typ not in ("left", "right") or type(typ) is not str:
-        raise _Bad(f"{p}.type", f"{typ!r}; expected 'left' or 'right'")
+        raise BadField(f"{p}.type", f"{typ!r}; expected 'left' or 'right'")
     _unit_interval(_get(h, "confidence", p), f"{p}.confidence")
     palm = _obj(_get(h, "palm", p), f"{p}.palm")
     pp = f"{p}.palm"
@@ -486,39 +418,39 @@ def _check_hand(h: Any, p: str) -> None:
     _vector(_get(palm, "velocity", pp), f"{pp}.velocity")
     width = _number(_get(palm, "width", pp), f"{pp}.width")
     if not width > 0.0:
-        raise _Bad(f"{pp}.width", f"{width!r}; a palm width must be positive")
+        raise BadField(f"{pp}.width", f"{width!r}; a palm width must be positive")
     for name, v in (("normal", n), ("direction", d)):
         norm2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
         if abs(norm2 - 1.0) > UNIT_TOLERANCE:
-            raise _Bad(f"{pp}.{name}", f"not a unit vector (norm {math.sqrt(norm2):.4f})")
+            raise BadField(f"{pp}.{name}", f"not a unit vector (norm {math.sqrt(norm2):.4f})")
     dot = n[0] * d[0] + n[1] * d[1] + n[2] * d[2]
     if abs(dot) > UNIT_TOLERANCE:
-        raise _Bad(f"{pp}.direction", f"not perpendicular to the normal (dot {dot:.4f})")
+        raise BadField(f"{pp}.direction", f"not perpendicular to the normal (dot {dot:.4f})")
     _vector(_get(h, "wrist", p), f"{p}.wrist")
     _unit_interval(_get(h, "grab_strength", p), f"{p}.grab_strength")
     _unit_interval(_get(h, "pinch_strength", p), f"{p}.pinch_strength")
     digits = _get(h, "digits", p)
     if type(digits) is not list:
-        raise _Bad(f"{p}.digits", f"expected a list of 5 digits, got {_kind(digits)}")
+        raise BadField(f"{p}.digits", f"expected a list of 5 digits, got {json_kind(digits)}")
     if len(digits) != 5:
-        raise _Bad(f"{p}.digits", f"expected 5 digits (thumb..pinky), got {len(digits)}")
+        raise BadField(f"{p}.digits", f"expected 5 digits (thumb..pinky), got {len(digits)}")
     for i, d_ in enumerate(digits):
         dp = f"{p}.digits[{i}]"
         d_ = _obj(d_, dp)
         f = _get(d_, "finger", dp)
         if f != DIGIT_NAMES[i] and not (type(f) is int and f == i):
-            raise _Bad(
+            raise BadField(
                 f"{dp}.finger",
                 f"{f!r}; digit {i} must be {DIGIT_NAMES[i]!r} (or {i}), "
                 "in the order thumb, index, middle, ring, pinky",
             )
         e = _get(d_, "is_extended", dp)
         if type(e) is not bool:
-            raise _Bad(f"{dp}.is_extended", f"expected true or false, got {_kind(e)}")
+            raise BadField(f"{dp}.is_extended", f"expected true or false, got {json_kind(e)}")
         bones = _get(d_, "bones", dp)
         if type(bones) is not list or len(bones) != 4:
-            got = len(bones) if type(bones) is list else _kind(bones)
-            raise _Bad(f"{dp}.bones", f"expected 4 bones (metacarpal..distal), got {got}")
+            got = len(bones) if type(bones) is list else json_kind(bones)
+            raise BadField(f"{dp}.bones", f"expected 4 bones (metacarpal..distal), got {got}")
         for j, b in enumerate(bones):
             bp = f"{dp}.bones[{j}]"
             b = _obj(b, bp)
@@ -526,64 +458,37 @@ def _check_hand(h: Any, p: str) -> None:
             _vector(_get(b, "next_joint", bp), f"{bp}.next_joint")
             w = _number(_get(b, "width", bp), f"{bp}.width")
             if w < 0.0:
-                raise _Bad(f"{bp}.width", f"{w!r}; a width cannot be negative")
+                raise BadField(f"{bp}.width", f"{w!r}; a width cannot be negative")
 
 
 # --- frames ---------------------------------------------------------------------------
 
 
-def _ts_fine(ts: int, last_ts: int | None, max_gap_s: float) -> bool:
-    """Whether `ts` [us] is a plausible next time after `last_ts` (see `_check_ts`)."""
-    if not _TS_MIN_US <= ts <= _TS_MAX_US:
-        return False
-    return last_ts is None or 0 < ts - last_ts <= max_gap_s * 1e6
-
-
-def _check_ts(ts: int, last_ts: int | None, max_gap_s: float) -> None:
-    """_Bad when `ts` [us] is out of int64, not after `last_ts`, or over `max_gap_s` later."""
-    if not _TS_MIN_US <= ts <= _TS_MAX_US:
-        raise _Bad("timestamp_us", "out of range; a time is a signed 64-bit integer [us]")
-    if last_ts is None:
-        return
-    if ts <= last_ts:
-        raise _Bad(
-            "timestamp_us",
-            f"{ts} does not increase (last accepted frame was at {last_ts} us)",
-        )
-    gap_us = ts - last_ts
-    if gap_us > max_gap_s * 1e6:
-        raise _Bad(
-            "timestamp_us",
-            f"{ts} jumps {gap_us / 1e6:.1f} s after the last accepted frame (at {last_ts} us);"
-            f" the most allowed is max_gap_s = {max_gap_s:g} s",
-        )
-
-
 def _frame_head(obj: Any, last_ts: int | None, max_gap_s: float) -> tuple[int, int, list[Any]]:
-    """frame_id, timestamp_us and hands of a frame object, or _Bad."""
+    """frame_id, timestamp_us and hands of a frame object, or BadField."""
     if type(obj) is not dict:
-        raise _Bad(None, f"expected a JSON object per line, got {_kind(obj)}")
+        raise BadField(None, f"expected a JSON object per line, got {json_kind(obj)}")
     fid = _get(obj, "frame_id", "")
     if type(fid) is not int:
-        raise _Bad("frame_id", f"expected an integer, got {_kind(fid)}")
+        raise BadField("frame_id", f"expected an integer, got {json_kind(fid)}")
     ts = _get(obj, "timestamp_us", "")
     if type(ts) is not int:
-        raise _Bad("timestamp_us", f"expected an integer [us], got {_kind(ts)}")
-    _check_ts(ts, last_ts, max_gap_s)
+        raise BadField("timestamp_us", f"expected an integer [us], got {json_kind(ts)}")
+    check_ts(ts, last_ts, max_gap_s)
     hands = _get(obj, "hands", "")
     if type(hands) is not list:
-        raise _Bad("hands", f"expected a list of hands, got {_kind(hands)}")
+        raise BadField("hands", f"expected a list of hands, got {json_kind(hands)}")
     if len(hands) > 2:
-        raise _Bad("hands", f"{len(hands)} hands; a frame has at most 2")
+        raise BadField("hands", f"{len(hands)} hands; a frame has at most 2")
     return fid, ts, hands
 
 
 def _check_pair(hands: tuple[Hand, ...]) -> None:
     if len(hands) == 2:
         if hands[0].type == hands[1].type:
-            raise _Bad("hands[1].type", f"a second {hands[1].type} hand in one frame")
+            raise BadField("hands[1].type", f"a second {hands[1].type} hand in one frame")
         if hands[0].id == hands[1].id:
-            raise _Bad("hands[1].id", f"two hands with id {hands[1].id} in one frame")
+            raise BadField("hands[1].id", f"two hands with id {hands[1].id} in one frame")
 
 
 def hand_from_json(obj: Any, path: str = "hand") -> Hand:
@@ -602,7 +507,7 @@ def hand_from_json(obj: Any, path: str = "hand") -> Hand:
         pass
     try:
         _check_hand(obj, path)
-    except _Bad as bad:
+    except BadField as bad:
         raise InputError(bad.reason, field=bad.field) from None
     raise InputError("hand not accepted", field=path)  # pragma: no cover - validators agree
 
@@ -628,7 +533,7 @@ def frame_from_json(
     """
     try:
         return _parse_frame(obj, line, last_timestamp_us, max_gap_s)
-    except _Bad as bad:
+    except BadField as bad:
         raise InputError(bad.reason, line=line or None, field=bad.field) from None
 
 
@@ -639,7 +544,7 @@ def _parse_frame(obj: Any, line: int, last_ts: int | None, max_gap_s: float) -> 
         raw_hands = obj["hands"]
         if type(fid) is not int or type(ts) is not int or type(raw_hands) is not list:
             raise _Slow
-        if len(raw_hands) > 2 or not _ts_fine(ts, last_ts, max_gap_s):
+        if len(raw_hands) > 2 or not ts_fine(ts, last_ts, max_gap_s):
             raise _Slow
         hands = tuple([_fast_hand(h) for h in raw_hands])
     except _FAST_ERRORS:
@@ -647,88 +552,27 @@ def _parse_frame(obj: Any, line: int, last_ts: int | None, max_gap_s: float) -> 
         for i, h in enumerate(raw_hands):
             _check_hand(h, f"hands[{i}]")
         # Both validators accept the same lines; reaching here means they disagree.
-        raise _Bad(None, "frame not accepted") from None  # pragma: no cover
+        raise BadField(None, "frame not accepted") from None  # pragma: no cover
     _check_pair(hands)
     return HandFrame(frame_id=fid, timestamp_us=ts, hands=hands, line=line)
 
 
-def _best_time(obj: Any, last_ts: int | None, max_gap_s: float) -> tuple[int | None, int | None]:
-    """(timestamp_us, frame_id) to give a rejected line: its own time only if plausible."""
-    if type(obj) is not dict:
-        return last_ts, None
-    ts = obj.get("timestamp_us")
-    fid = obj.get("frame_id")
-    fid = fid if type(fid) is int else None
-    if type(ts) is int and _ts_fine(ts, last_ts, max_gap_s):
-        return ts, fid
-    return last_ts, fid
-
-
-class HandLineParser:
+class HandLineParser(LineParser[HandFrame]):
     """Parses the frame lines of one hand stream in file order, one line at a time.
 
-    It holds what a line's check needs of the lines before it (the last accepted time),
-    so a multi-stream reader (`inputs.streams`) parses its hand lines exactly as
+    A multi-stream reader (`inputs.streams`) parses its hand lines with it exactly as
     `HandFileDriver` does. A bad line gives a `RejectedFrame` (stream "hands"), never an
-    exception.
-
-    Args:
-        path: the file, named in rejections.
-        max_gap_s: largest forward jump of `timestamp_us` after the last accepted frame [s].
-        field_prefix: prepended to the field named in a rejection (e.g. "frame." when the
-            frame object sits in a wrapper); a rejection of the whole object then names
-            the prefix without its dot.
-
-    Attributes:
-        last_timestamp_us: the time of the last accepted frame [us], or None.
+    exception. Arguments and attributes: those of `LineParser`.
     """
 
     stream = "hands"
 
-    def __init__(
-        self, path: str | Path, max_gap_s: float = DEFAULT_MAX_GAP_S, *, field_prefix: str = ""
-    ) -> None:
-        self.path = str(path)
-        self.max_gap_s = max_gap_s
-        self.field_prefix = field_prefix
-        self.last_timestamp_us: int | None = None
-
-    def reject(
-        self,
-        line: int,
-        field: str | None,
-        reason: str,
-        timestamp_us: int | None,
-        frame_id: int | None = None,
-    ) -> RejectedFrame:
-        """A `RejectedFrame` of this stream, its field under `field_prefix`."""
-        prefix = self.field_prefix
-        if prefix:
-            field = prefix + field if field else prefix.rstrip(".")
-        return RejectedFrame(self.path, line, field, reason, timestamp_us, frame_id, self.stream)
-
-    def parse_line(self, raw: bytes, line: int) -> HandFrame | RejectedFrame | None:
-        """One line's bytes -> its frame, its rejection, or None for a blank line."""
-        try:
-            text = raw.decode("utf-8")
-        except UnicodeDecodeError as e:
-            return self.reject(line, None, f"not UTF-8 text ({e.reason})", self.last_timestamp_us)
-        if not text or text.isspace():
-            return None
-        return self.parse_text(text, line)
-
     def parse_text(self, text: str, line: int) -> HandFrame | RejectedFrame:
         """One line's text (a frame object) -> its frame or its rejection."""
-        last_ts = self.last_timestamp_us
-        try:
-            frame = _parse_text(text, line, last_ts, self.max_gap_s)
-        except _Malformed as e:
-            return self.reject(line, None, str(e), last_ts)
-        except _Bad as bad:
-            ts, fid = _best_time(bad.obj, last_ts, self.max_gap_s)
-            return self.reject(line, bad.field, bad.reason, ts, fid)
-        self.last_timestamp_us = frame.timestamp_us
-        return frame
+        frame = self.parse_fast(text, line)
+        if frame is not None:
+            return frame
+        return super().parse_text(text, line)
 
     def parse_fast(self, data: str | bytes | memoryview, line: int) -> HandFrame | None:
         """The msgspec fast path alone: the frame, or None when it does not accept the
@@ -747,17 +591,15 @@ class HandLineParser:
 
     def parse_obj(self, obj: Any, line: int) -> HandFrame | RejectedFrame:
         """A decoded frame object -> its frame or its rejection."""
-        last_ts = self.last_timestamp_us
         try:
-            frame = _parse_frame(obj, line, last_ts, self.max_gap_s)
-        except _Bad as bad:
-            ts, fid = _best_time(obj, last_ts, self.max_gap_s)
-            return self.reject(line, bad.field, bad.reason, ts, fid)
+            frame = _parse_frame(obj, line, self.last_timestamp_us, self.max_gap_s)
+        except BadField as bad:
+            return self.reject_bad(obj, line, bad)
         self.last_timestamp_us = frame.timestamp_us
         return frame
 
 
-class HandFileDriver(Driver):
+class HandFileDriver(JsonlFileDriver[SessionHeader]):
     """Replays a recorded hand session, streaming it line by line.
 
     Args:
@@ -770,59 +612,19 @@ class HandFileDriver(Driver):
     kind = "hands"
 
     def __init__(self, config: HandFileConfig) -> None:
+        super().__init__(config.path)
         self.config = config
         self.header: SessionHeader | None = None
-        self._file: IO[bytes] | None = None
-        self._started = False
 
-    @property
-    def description(self) -> str:
-        return f"hands:{self.config.path}"
+    def _parse_header(self, raw: bytes) -> SessionHeader:
+        return parse_header(raw, self.config.path)
 
-    def open(self) -> None:
-        """Open the file and check its header.
+    def _set_header(self, parsed: SessionHeader) -> None:
+        super()._set_header(parsed)
+        self.header = parsed
 
-        Raises:
-            InputError: the file is missing, a folder, unreadable, or not a hand session
-                (then with `line=1` and the header field at fault).
-        """
-        if self._file is not None:
-            return
-        path = self.config.path
-        f = open_session_file(path)  # closed in close()
-        try:
-            self.header = parse_header(f.readline(MAX_HEADER_BYTES), path)
-        except BaseException:
-            f.close()
-            raise
-        self._file = f
-        self._started = False
-
-    def close(self) -> None:
-        if self._file is not None:
-            self._file.close()
-            self._file = None
-
-    def frames(self) -> Iterator[Frame]:
-        """Frames in file order; a bad line becomes a `RejectedFrame` and reading goes on.
-
-        Calling it again starts again from the first frame.
-        """
-        if self._started:
-            self.close()
-        self.open()
-        self._started = True
-        f = self._file
-        if f is None:  # pragma: no cover - open() sets it or raises
-            return
-        parser = HandLineParser(self.config.path, self.config.max_gap_s)
-        parse = parser.parse_line
-        lineno = 1
-        for raw in f:
-            lineno += 1
-            frame = parse(raw, lineno)
-            if frame is not None:
-                yield frame
+    def _line_parser(self, parsed: SessionHeader) -> LineParse:
+        return HandLineParser(self.config.path, self.config.max_gap_s).parse_line
 
 
 # --- writing --------------------------------------------------------------------------
@@ -881,13 +683,7 @@ def frame_to_json(frame: HandFrame, decimals: int = 4) -> dict[str, Any]:
     }
 
 
-def compact_json(obj: Any) -> str:
-    """`obj` as one line of JSON, the way every session line is written: no spaces, and
-    NaN or infinity refused (ValueError) rather than written as non-standard literals."""
-    return json.dumps(obj, separators=(",", ":"), allow_nan=False)
-
-
-class HandSessionWriter:
+class HandSessionWriter(JsonlWriter[HandFrame]):
     """Writes a hand session: the header on entry, then one line per `write`.
 
     Args:
@@ -910,50 +706,10 @@ class HandSessionWriter:
         header_extra: dict[str, Any] | None = None,
         decimals: int = 4,
     ) -> None:
-        self.path = Path(path)
+        path = Path(path)
+        super().__init__(path, hands_header_json(source, header_extra, path))
         self.decimals = decimals
-        self._header = hands_header_json(source, header_extra, self.path)
-        self._file: IO[str] | None = None
         self._last_ts: int | None = None
-        self.frames_written = 0
-
-    def __enter__(self) -> HandSessionWriter:
-        self.open()
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
-
-    def open(self) -> IO[str]:
-        """Create the file and write the header (once); returns the open file.
-
-        Raises:
-            InputError: the file cannot be written (a folder, a missing folder, no
-                permission), naming `path`.
-        """
-        if self._file is None:
-            try:
-                f = open(self.path, "w", encoding="utf-8", newline="\n")  # noqa: SIM115
-            except IsADirectoryError:
-                raise InputError("cannot write: is a folder", path=self.path) from None
-            except FileNotFoundError:
-                raise InputError(
-                    f"cannot write: folder {self.path.parent} does not exist", path=self.path
-                ) from None
-            except OSError as e:
-                raise InputError(f"cannot write: {e.strerror}", path=self.path) from None
-            try:
-                f.write(compact_json(self._header) + "\n")
-            except OSError as e:
-                f.close()
-                raise InputError(f"cannot write: {e.strerror}", path=self.path) from None
-            self._file = f
-        return self._file
 
     def write(self, frame: HandFrame) -> None:
         """Append one frame.
@@ -961,48 +717,19 @@ class HandSessionWriter:
         Raises:
             InputError: the frame is not later than the previous one, or holds a NaN.
         """
-        f = self.open()
-        if self._last_ts is not None and frame.timestamp_us <= self._last_ts:
-            raise InputError(
-                f"timestamp {frame.timestamp_us} us is not after {self._last_ts} us",
-                path=self.path,
-                field="timestamp_us",
-            )
-        try:
-            text = compact_json(frame_to_json(frame, self.decimals))
-        except ValueError as e:
-            raise InputError(f"frame {frame.frame_id}: {e}", path=self.path) from None
-        f.write(text + "\n")
+        self.open()
+        check_later(frame.timestamp_us, self._last_ts, self.path)
+        self._write_line(self._encode(frame.frame_id, lambda: frame_to_json(frame, self.decimals)))
         self._last_ts = frame.timestamp_us
-        self.frames_written += 1
-
-    def write_all(self, frames: Iterable[HandFrame]) -> int:
-        for frame in frames:
-            self.write(frame)
-        return self.frames_written
-
-    def close(self) -> None:
-        if self._file is not None:
-            self._file.close()
-            self._file = None
 
 
 # --- registration ---------------------------------------------------------------------
 
 
-def _from_arg(arg: str | None) -> HandFileConfig:
-    if not arg:
-        raise InputError("hands needs a path: --input hands:FILE.jsonl")
-    return HandFileConfig(Path(arg))
-
-
-register(
-    DriverEntry(
-        kind="hands",
-        config_cls=HandFileConfig,
-        driver_cls=HandFileDriver,
-        from_arg=_from_arg,
-        file_format=FORMAT,
-        help="replay a recorded hand-tracking session: --input hands:FILE.jsonl",
-    )
+register_file_driver(
+    "hands",
+    HandFileConfig,
+    HandFileDriver,
+    FORMAT,
+    "replay a recorded hand-tracking session: --input hands:FILE.jsonl",
 )

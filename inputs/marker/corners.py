@@ -13,25 +13,36 @@ file, the line and the field, and reading goes on (as for "hand-frames").
 
 from __future__ import annotations
 
-import json
 import math
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from types import TracebackType
-from typing import IO, Any, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
-from inputs.driver import Driver
 from inputs.errors import InputError
-from inputs.frames import Frame, MarkerFrame, MarkerObservation, RejectedFrame, SessionHeader
-from inputs.header import MAX_HEADER_BYTES, decode_header, open_session_file
+from inputs.frames import MarkerFrame, MarkerObservation, RejectedFrame, SessionHeader
+from inputs.header import decode_header
+from inputs.jsonl import (
+    DEFAULT_MAX_GAP_S,
+    BadField,
+    JsonlFileDriver,
+    JsonlWriter,
+    LineParse,
+    LineParser,
+    check_header_extra,
+    check_later,
+    check_max_gap_s,
+    check_session_header,
+    check_ts,
+    json_kind,
+    register_file_driver,
+)
 from inputs.marker.camera import VALID_DIST_COEFF_COUNTS, CameraModel
 from inputs.marker.detect import get_dictionary
 from inputs.marker.pose import PoseTracker, estimate_pose
-from inputs.registry import DriverEntry, register
 
 FORMAT = "marker-corners"
 VERSION = 1
@@ -39,11 +50,6 @@ UNITS = "px"
 STREAM = "marker"
 # Decimal places the writer keeps of each corner coordinate [px] (0.001 px).
 DECIMALS = 3
-# Largest forward jump of `timestamp_us` after the last accepted frame [s] (default).
-DEFAULT_MAX_GAP_S = 600.0
-# `timestamp_us` is a signed 64-bit integer [us].
-_TS_MIN_US = -(1 << 63)
-_TS_MAX_US = (1 << 63) - 1
 _FIXED_KEYS = ("format", "version", "units", "source")
 _HEADER_KEYS = (*_FIXED_KEYS, "camera", "marker_length_m", "dictionary", "rate_hz")
 _CAMERA_KEYS = ("camera_matrix", "distortion_coefficients", "image_width", "image_height")
@@ -197,20 +203,6 @@ class CornersHeader:
     rate_hz: float | None = None
 
 
-def _kind(v: Any) -> str:
-    if v is None:
-        return "null"
-    if isinstance(v, bool):
-        return f"a boolean ({'true' if v else 'false'})"
-    if isinstance(v, str):
-        return f"a string ({v[:20]!r})"
-    if isinstance(v, list):
-        return f"a list of {len(v)}"
-    if isinstance(v, dict):
-        return "an object"
-    return type(v).__name__
-
-
 def _finite(v: Any) -> float | None:
     """`v` as a float if it is a finite JSON number (not a boolean), else None."""
     if type(v) not in _NUM_TYPES:
@@ -253,7 +245,7 @@ def camera_from_json(obj: Any, path: str | Path, prefix: str = "camera") -> Came
         return InputError(reason, path=path, line=1, field=f"{prefix}.{key}" if key else prefix)
 
     if type(obj) is not dict:
-        raise bad(f"expected an object {{{', '.join(_CAMERA_KEYS)}}}, got {_kind(obj)}")
+        raise bad(f"expected an object {{{', '.join(_CAMERA_KEYS)}}}, got {json_kind(obj)}")
     for key in _CAMERA_KEYS:
         if key not in obj:
             raise bad("missing", key)
@@ -266,7 +258,7 @@ def camera_from_json(obj: Any, path: str | Path, prefix: str = "camera") -> Came
     d = obj["distortion_coefficients"]
     counts = ", ".join(map(str, VALID_DIST_COEFF_COUNTS))
     if type(d) is not list or len(d) not in VALID_DIST_COEFF_COUNTS:
-        got = f"{len(d)} values" if type(d) is list else _kind(d)
+        got = f"{len(d)} values" if type(d) is list else json_kind(d)
         raise bad(f"expected a list of {counts} numbers, got {got}", "distortion_coefficients")
     d_vals = [_finite(x) for x in d]
     if any(x is None for x in d_vals):
@@ -277,7 +269,7 @@ def camera_from_json(obj: Any, path: str | Path, prefix: str = "camera") -> Came
     for key in ("image_width", "image_height"):
         v = obj[key]
         if type(v) is not int or v <= 0:
-            raise bad(f"expected a positive integer [px], got {_kind(v)}", key)
+            raise bad(f"expected a positive integer [px], got {json_kind(v)}", key)
         size.append(v)
     try:
         return CameraModel(np.array(k_rows, dtype=np.float64), np.array(d_vals), size[0], size[1])
@@ -303,18 +295,9 @@ def corners_header_from_json(
     def bad(reason: str, field: str) -> InputError:
         return InputError(reason, path=path, line=1, field=prefix + field)
 
-    if "format" not in header:
-        raise bad(f"header has no 'format'; expected {FORMAT!r}", "format")
-    if header["format"] != FORMAT:
-        raise bad(f"format is {header['format']!r}; this driver reads {FORMAT!r}", "format")
-    version = header.get("version")
-    if type(version) is not int or version != VERSION:
-        raise bad(f"unsupported version {version!r}; this reader supports {VERSION}", "version")
-    if header.get("units") != UNITS:
-        raise bad(f"units are {header.get('units')!r}; expected {UNITS!r}", "units")
-    source = header.get("source")
-    if not isinstance(source, str):
-        raise bad(f"'source' must be a string, got {_kind(source)}", "source")
+    session = check_session_header(
+        header, path, fmt=FORMAT, version=VERSION, units=UNITS, keys=_HEADER_KEYS, prefix=prefix
+    )
     if "camera" not in header:
         raise bad("missing; the header holds the camera model the corners were seen with", "camera")
     camera = camera_from_json(header["camera"], path, prefix + "camera")
@@ -323,10 +306,12 @@ def corners_header_from_json(
     length_m = _positive(header["marker_length_m"])
     if length_m is None:
         got = header["marker_length_m"]
-        raise bad(f"expected a finite number > 0 [m], got {_kind(got)} {got!r}", "marker_length_m")
+        raise bad(
+            f"expected a finite number > 0 [m], got {json_kind(got)} {got!r}", "marker_length_m"
+        )
     dictionary = header.get("dictionary")
     if not isinstance(dictionary, str):
-        raise bad(f"expected an ArUco dictionary name, got {_kind(dictionary)}", "dictionary")
+        raise bad(f"expected an ArUco dictionary name, got {json_kind(dictionary)}", "dictionary")
     try:
         get_dictionary(dictionary)
     except InputError as e:
@@ -336,14 +321,7 @@ def corners_header_from_json(
         rate_hz = _positive(header["rate_hz"])
         if rate_hz is None:
             raise bad(f"expected a finite number > 0 [Hz], got {header['rate_hz']!r}", "rate_hz")
-    extra = {k: v for k, v in header.items() if k not in _HEADER_KEYS}
-    return CornersHeader(
-        SessionHeader(format=FORMAT, version=VERSION, units=UNITS, source=source, extra=extra),
-        camera,
-        length_m,
-        dictionary,
-        rate_hz,
-    )
+    return CornersHeader(session, camera, length_m, dictionary, rate_hz)
 
 
 def parse_corners_header(raw: bytes, path: Path) -> CornersHeader:
@@ -379,10 +357,7 @@ def corners_header_json(
         InputError: a value this format's reader would refuse, or `header_extra` setting
             one of this format's own keys (naming the field).
     """
-    extra = dict(header_extra or {})
-    clash = sorted(set(extra) & set(_HEADER_KEYS))
-    if clash:
-        raise InputError(f"header_extra may not set {clash}", path=path, field=clash[0])
+    extra = check_header_extra(header_extra, _HEADER_KEYS, path)
     header: dict[str, Any] = {
         "format": FORMAT,
         "version": VERSION,
@@ -418,44 +393,13 @@ class CornersFrame(NamedTuple):
     line: int = 0
 
 
-class _Bad(Exception):
-    """One field of a line is wrong (internal; becomes a RejectedFrame)."""
-
-    def __init__(self, field: str | None, reason: str) -> None:
-        super().__init__(reason)
-        self.field = field
-        self.reason = reason
-
-
-def _ts_fine(ts: int, last_ts: int | None, max_gap_s: float) -> bool:
-    if not _TS_MIN_US <= ts <= _TS_MAX_US:
-        return False
-    return last_ts is None or 0 < ts - last_ts <= max_gap_s * 1e6
-
-
-def _check_ts(ts: int, last_ts: int | None, max_gap_s: float) -> None:
-    if not _TS_MIN_US <= ts <= _TS_MAX_US:
-        raise _Bad("timestamp_us", "out of range; a time is a signed 64-bit integer [us]")
-    if last_ts is None:
-        return
-    if ts <= last_ts:
-        raise _Bad(
-            "timestamp_us", f"{ts} does not increase (last accepted frame was at {last_ts} us)"
-        )
-    gap_us = ts - last_ts
-    if gap_us > max_gap_s * 1e6:
-        raise _Bad(
-            "timestamp_us",
-            f"{ts} jumps {gap_us / 1e6:.1f} s after the last accepted frame (at {last_ts} us);"
-            f" the most allowed is max_gap_s = {max_gap_s:g} s",
-        )
-
-
 def _corners(v: Any, field: str) -> Corners:
     if type(v) is not list:
-        raise _Bad(field, f"expected a list of 4 corners [[x, y], ...] [px], got {_kind(v)}")
+        raise BadField(
+            field, f"expected a list of 4 corners [[x, y], ...] [px], got {json_kind(v)}"
+        )
     if len(v) != 4:
-        raise _Bad(
+        raise BadField(
             field,
             f"expected 4 corners (top-left, top-right, bottom-right, bottom-left), got {len(v)}",
         )
@@ -463,14 +407,14 @@ def _corners(v: Any, field: str) -> Corners:
     for j, c in enumerate(v):
         cf = f"{field}[{j}]"
         if type(c) is not list or len(c) != 2:
-            got = f"{len(c)} numbers" if type(c) is list else _kind(c)
-            raise _Bad(cf, f"expected [x, y] [px], got {got}")
+            got = f"{len(c)} numbers" if type(c) is list else json_kind(c)
+            raise BadField(cf, f"expected [x, y] [px], got {got}")
         for x in c:
             if type(x) not in _NUM_TYPES:
-                raise _Bad(cf, f"expected a number, got {_kind(x)}")
+                raise BadField(cf, f"expected a number, got {json_kind(x)}")
             if _finite(x) is None:
                 what = "out of range" if type(x) is int else f"not finite: {x!r}"
-                raise _Bad(cf, f"{what} (NaN and infinity are not accepted)")
+                raise BadField(cf, f"{what} (NaN and infinity are not accepted)")
         out.append(c)
     arr = np.array(out, dtype=np.float64)
     arr.setflags(write=False)
@@ -478,37 +422,37 @@ def _corners(v: Any, field: str) -> Corners:
 
 
 def _read_frame(obj: Any, line: int, last_ts: int | None, max_gap_s: float) -> CornersFrame:
-    """A checked `CornersFrame` from a decoded line, or _Bad naming the first fault."""
+    """A checked `CornersFrame` from a decoded line, or BadField naming the first fault."""
     if type(obj) is not dict:
-        raise _Bad(None, f"expected a JSON object per line, got {_kind(obj)}")
+        raise BadField(None, f"expected a JSON object per line, got {json_kind(obj)}")
     for key in ("frame_id", "timestamp_us", "markers"):
         if key not in obj:
-            raise _Bad(key, "missing")
+            raise BadField(key, "missing")
     fid = obj["frame_id"]
     if type(fid) is not int:
-        raise _Bad("frame_id", f"expected an integer, got {_kind(fid)}")
+        raise BadField("frame_id", f"expected an integer, got {json_kind(fid)}")
     ts = obj["timestamp_us"]
     if type(ts) is not int:
-        raise _Bad("timestamp_us", f"expected an integer [us], got {_kind(ts)}")
-    _check_ts(ts, last_ts, max_gap_s)
+        raise BadField("timestamp_us", f"expected an integer [us], got {json_kind(ts)}")
+    check_ts(ts, last_ts, max_gap_s)
     markers = obj["markers"]
     if type(markers) is not list:
-        raise _Bad("markers", f"expected a list of markers, got {_kind(markers)}")
+        raise BadField("markers", f"expected a list of markers, got {json_kind(markers)}")
     detections: list[Detection] = []
     for i, m in enumerate(markers):
         mp = f"markers[{i}]"
         if type(m) is not dict:
-            raise _Bad(mp, f"expected an object {{id, corners_px}}, got {_kind(m)}")
+            raise BadField(mp, f"expected an object {{id, corners_px}}, got {json_kind(m)}")
         for key in ("id", "corners_px"):
             if key not in m:
-                raise _Bad(f"{mp}.{key}", "missing")
+                raise BadField(f"{mp}.{key}", "missing")
         mid = m["id"]
         if type(mid) is not int or mid < 0:
-            raise _Bad(f"{mp}.id", f"expected an integer >= 0, got {_kind(mid)} {mid!r}")
+            raise BadField(f"{mp}.id", f"expected an integer >= 0, got {json_kind(mid)} {mid!r}")
         if detections and mid <= detections[-1][0]:
             if mid == detections[-1][0]:
-                raise _Bad(f"{mp}.id", f"a second marker with id {mid} in one frame")
-            raise _Bad(
+                raise BadField(f"{mp}.id", f"a second marker with id {mid} in one frame")
+            raise BadField(
                 f"{mp}.id",
                 f"{mid} after {detections[-1][0]}; markers are listed in ascending id order",
             )
@@ -536,7 +480,7 @@ def corners_frame_from_json(
     """
     try:
         return _read_frame(obj, line, last_timestamp_us, max_gap_s)
-    except _Bad as bad:
+    except BadField as bad:
         raise InputError(bad.reason, line=line or None, field=bad.field) from None
 
 
@@ -561,19 +505,7 @@ def corners_frame_to_json(frame: MarkerFrame, decimals: int = DECIMALS) -> dict[
     }
 
 
-def _best_time(obj: Any, last_ts: int | None, max_gap_s: float) -> tuple[int | None, int | None]:
-    """(timestamp_us, frame_id) to give a rejected line: its own time only if plausible."""
-    if type(obj) is not dict:
-        return last_ts, None
-    ts = obj.get("timestamp_us")
-    fid = obj.get("frame_id")
-    fid = fid if type(fid) is int else None
-    if type(ts) is int and _ts_fine(ts, last_ts, max_gap_s):
-        return ts, fid
-    return last_ts, fid
-
-
-class CornersLineParser:
+class CornersLineParser(LineParser[MarkerFrame]):
     """Parses the frame lines of one marker-corners stream in file order.
 
     Each line is checked (`corners_frame_from_json`'s rules), then observed by one
@@ -601,55 +533,15 @@ class CornersLineParser:
         *,
         field_prefix: str = "",
     ) -> None:
-        self.path = str(path)
+        super().__init__(path, max_gap_s, field_prefix=field_prefix)
         self.observer = observer
-        self.max_gap_s = max_gap_s
-        self.field_prefix = field_prefix
-        self.last_timestamp_us: int | None = None
-
-    def reject(
-        self,
-        line: int,
-        field: str | None,
-        reason: str,
-        timestamp_us: int | None,
-        frame_id: int | None = None,
-    ) -> RejectedFrame:
-        """A `RejectedFrame` of this stream, its field under `field_prefix`."""
-        prefix = self.field_prefix
-        if prefix:
-            field = prefix + field if field else prefix.rstrip(".")
-        return RejectedFrame(self.path, line, field, reason, timestamp_us, frame_id, self.stream)
-
-    def parse_line(self, raw: bytes, line: int) -> MarkerFrame | RejectedFrame | None:
-        """One line's bytes -> its frame, its rejection, or None for a blank line."""
-        try:
-            text = raw.decode("utf-8")
-        except UnicodeDecodeError as e:
-            return self.reject(line, None, f"not UTF-8 text ({e.reason})", self.last_timestamp_us)
-        if not text or text.isspace():
-            return None
-        try:
-            obj = json.loads(text)
-        except RecursionError:
-            return self.reject(
-                line, None, "not valid JSON: nested too deeply", self.last_timestamp_us
-            )
-        except ValueError as e:
-            msg = getattr(e, "msg", str(e))
-            col = getattr(e, "colno", None)
-            where = f" at column {col}" if col is not None else ""
-            return self.reject(line, None, f"not valid JSON: {msg}{where}", self.last_timestamp_us)
-        return self.parse_obj(obj, line)
 
     def read_obj(self, obj: Any, line: int) -> CornersFrame | RejectedFrame:
         """Check a decoded line (no pose yet, nothing changes): its corners or its rejection."""
-        last_ts = self.last_timestamp_us
         try:
-            return _read_frame(obj, line, last_ts, self.max_gap_s)
-        except _Bad as bad:
-            ts, fid = _best_time(obj, last_ts, self.max_gap_s)
-            return self.reject(line, bad.field, bad.reason, ts, fid)
+            return _read_frame(obj, line, self.last_timestamp_us, self.max_gap_s)
+        except BadField as bad:
+            return self.reject_bad(obj, line, bad)
 
     def observe(self, frame: CornersFrame) -> MarkerFrame | RejectedFrame:
         """Poses for a checked frame; it becomes the last accepted frame unless rejected."""
@@ -680,6 +572,17 @@ class CornersLineParser:
 # --- the driver -----------------------------------------------------------------------
 
 
+def check_marker_id(marker_id: Any) -> None:
+    """A reader configuration's `marker_id`: an integer >= 0, or None (every marker).
+
+    Raises:
+        InputError: it is neither (field "marker_id").
+    """
+    mid = marker_id
+    if mid is not None and (isinstance(mid, bool) or not isinstance(mid, int) or mid < 0):
+        raise InputError(f"must be an integer >= 0 or None, got {mid!r}", field="marker_id")
+
+
 @dataclass(frozen=True)
 class MarkerCornersConfig:
     """Configuration of `MarkerCornersDriver`.
@@ -700,17 +603,11 @@ class MarkerCornersConfig:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "path", Path(self.path))
-        gap = self.max_gap_s
-        if isinstance(gap, bool) or not isinstance(gap, int | float) or not gap > 0.0:
-            raise InputError(
-                f"max_gap_s must be a number of seconds > 0, got {gap!r}", field="max_gap_s"
-            )
-        mid = self.marker_id
-        if mid is not None and (isinstance(mid, bool) or not isinstance(mid, int) or mid < 0):
-            raise InputError(f"must be an integer >= 0 or None, got {mid!r}", field="marker_id")
+        check_max_gap_s(self.max_gap_s)
+        check_marker_id(self.marker_id)
 
 
-class MarkerCornersDriver(Driver):
+class MarkerCornersDriver(JsonlFileDriver[CornersHeader]):
     """Replays a marker-corners recording: poses re-run from the recorded corners.
 
     Frames are those `MarkerDriver` gives for the images the corners were detected in
@@ -732,6 +629,7 @@ class MarkerCornersDriver(Driver):
     kind = "marker-corners"
 
     def __init__(self, config: MarkerCornersConfig, *, tracker: PoseTracker | None = None) -> None:
+        super().__init__(config.path)
         self.config = config
         self._tracker = tracker
         self.header: SessionHeader | None = None
@@ -739,90 +637,32 @@ class MarkerCornersDriver(Driver):
         self.marker_length_m: float | None = None
         self.dictionary: str | None = None
         self.rate_hz: float | None = None
-        self._file: IO[bytes] | None = None
-        self._started = False
 
     @property
     def streams(self) -> tuple[str, ...]:
         return (STREAM,)
 
-    @property
-    def description(self) -> str:
-        return f"marker-corners:{self.config.path}"
+    def _parse_header(self, raw: bytes) -> CornersHeader:
+        return parse_corners_header(raw, self.config.path)
 
-    def open(self) -> None:
-        """Open the file and check its header.
+    def _set_header(self, parsed: CornersHeader) -> None:
+        super()._set_header(parsed)
+        self.header = parsed.header
+        self.camera = parsed.camera
+        self.marker_length_m = parsed.marker_length_m
+        self.dictionary = parsed.dictionary
+        self.rate_hz = parsed.rate_hz
 
-        Raises:
-            InputError: the file is missing, a folder, unreadable, or not a marker-corners
-                file (then with `line=1` and the header field at fault).
-        """
-        if self._file is not None:
-            return
-        path = self.config.path
-        f = open_session_file(path)  # closed in close()
-        try:
-            h = parse_corners_header(f.readline(MAX_HEADER_BYTES), path)
-        except BaseException:
-            f.close()
-            raise
-        self.header = h.header
-        self.camera = h.camera
-        self.marker_length_m = h.marker_length_m
-        self.dictionary = h.dictionary
-        self.rate_hz = h.rate_hz
-        self._file = f
-        self._started = False
-
-    def close(self) -> None:
-        if self._file is not None:
-            self._file.close()
-            self._file = None
-
-    def frames(self) -> Iterator[Frame]:
-        """Frames in file order; a bad line becomes a `RejectedFrame` and reading goes on.
-
-        Calling it again starts again from the first frame, with a fresh tracker.
-        """
-        if self._started:
-            self.close()
-        self.open()
-        self._started = True
-        f, camera, length_m = self._file, self.camera, self.marker_length_m
-        if f is None or camera is None or length_m is None:  # pragma: no cover - open() sets them
-            return
+    def _line_parser(self, parsed: CornersHeader) -> LineParse:
+        # A fresh tracker per pass, unless one was given.
         tracker = self._tracker if self._tracker is not None else PoseTracker()
-        observer = CornersObserver(camera, length_m, self.config.marker_id, tracker)
-        parse = CornersLineParser(self.config.path, observer, self.config.max_gap_s).parse_line
-        lineno = 1
-        for raw in f:
-            lineno += 1
-            frame = parse(raw, lineno)
-            if frame is not None:
-                yield frame
+        observer = CornersObserver(
+            parsed.camera, parsed.marker_length_m, self.config.marker_id, tracker
+        )
+        return CornersLineParser(self.config.path, observer, self.config.max_gap_s).parse_line
 
 
 # --- writing --------------------------------------------------------------------------
-
-
-def _dumps(obj: Any) -> str:
-    return json.dumps(obj, separators=(",", ":"), allow_nan=False)
-
-
-def create_session_file(path: Path) -> IO[str]:
-    """Create (or truncate) a session file for writing UTF-8 text with `\\n` line ends.
-
-    Raises:
-        InputError: a folder, a missing folder, no permission; naming `path`.
-    """
-    try:
-        return open(path, "w", encoding="utf-8", newline="\n")  # noqa: SIM115 - caller closes
-    except IsADirectoryError:
-        raise InputError("cannot write: is a folder", path=path) from None
-    except FileNotFoundError:
-        raise InputError(f"cannot write: folder {path.parent} does not exist", path=path) from None
-    except OSError as e:
-        raise InputError(f"cannot write: {e.strerror}", path=path) from None
 
 
 def check_marker_frame(frame: MarkerFrame, path: Path, last_timestamp_us: int | None) -> None:
@@ -832,12 +672,7 @@ def check_marker_frame(frame: MarkerFrame, path: Path, last_timestamp_us: int | 
         InputError: the frame is not later than `last_timestamp_us`, or two of its markers
             share an id (field "timestamp_us" / "markers").
     """
-    if last_timestamp_us is not None and frame.timestamp_us <= last_timestamp_us:
-        raise InputError(
-            f"timestamp {frame.timestamp_us} us is not after {last_timestamp_us} us",
-            path=path,
-            field="timestamp_us",
-        )
+    check_later(frame.timestamp_us, last_timestamp_us, path)
     ids = [m.id for m in frame.markers]
     if len(set(ids)) != len(ids):
         raise InputError(
@@ -847,7 +682,7 @@ def check_marker_frame(frame: MarkerFrame, path: Path, last_timestamp_us: int | 
         )
 
 
-class MarkerCornersWriter:
+class MarkerCornersWriter(JsonlWriter[MarkerFrame]):
     """Writes a marker-corners file: the header on entry, then one line per `write`.
 
     Args:
@@ -878,41 +713,12 @@ class MarkerCornersWriter:
         header_extra: dict[str, Any] | None = None,
         rate_hz: float | None = None,
     ) -> None:
-        self.path = Path(path)
-        self.header = corners_header_json(
-            camera, marker_length_m, dictionary, source, header_extra, rate_hz, self.path
+        path = Path(path)
+        header = corners_header_json(
+            camera, marker_length_m, dictionary, source, header_extra, rate_hz, path
         )
-        self._file: IO[str] | None = None
+        super().__init__(path, header)
         self._last_ts: int | None = None
-        self.frames_written = 0
-
-    def __enter__(self) -> MarkerCornersWriter:
-        self.open()
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
-
-    def open(self) -> IO[str]:
-        """Create the file and write the header (once); returns the open file.
-
-        Raises:
-            InputError: the file cannot be written, naming `path`.
-        """
-        if self._file is None:
-            f = create_session_file(self.path)
-            try:
-                f.write(_dumps(self.header) + "\n")
-            except OSError as e:
-                f.close()
-                raise InputError(f"cannot write: {e.strerror}", path=self.path) from None
-            self._file = f
-        return self._file
 
     def write(self, frame: MarkerFrame) -> None:
         """Append one frame (its markers' ids and corners).
@@ -921,43 +727,19 @@ class MarkerCornersWriter:
             InputError: the frame is not later than the previous one, two markers share an
                 id, or a corner is not finite.
         """
-        f = self.open()
+        self.open()
         check_marker_frame(frame, self.path, self._last_ts)
-        try:
-            text = _dumps(corners_frame_to_json(frame))
-        except ValueError as e:
-            raise InputError(f"frame {frame.frame_id}: {e}", path=self.path) from None
-        f.write(text + "\n")
+        self._write_line(self._encode(frame.frame_id, lambda: corners_frame_to_json(frame)))
         self._last_ts = frame.timestamp_us
-        self.frames_written += 1
-
-    def write_all(self, frames: Iterable[MarkerFrame]) -> int:
-        for frame in frames:
-            self.write(frame)
-        return self.frames_written
-
-    def close(self) -> None:
-        if self._file is not None:
-            self._file.close()
-            self._file = None
 
 
 # --- registration ---------------------------------------------------------------------
 
 
-def _from_arg(arg: str | None) -> MarkerCornersConfig:
-    if not arg:
-        raise InputError("marker-corners needs a path: --input marker-corners:FILE.jsonl")
-    return MarkerCornersConfig(Path(arg))
-
-
-register(
-    DriverEntry(
-        kind="marker-corners",
-        config_cls=MarkerCornersConfig,
-        driver_cls=MarkerCornersDriver,
-        from_arg=_from_arg,
-        file_format=FORMAT,
-        help="replay recorded marker corners (poses re-run): --input marker-corners:FILE.jsonl",
-    )
+register_file_driver(
+    "marker-corners",
+    MarkerCornersConfig,
+    MarkerCornersDriver,
+    FORMAT,
+    "replay recorded marker corners (poses re-run): --input marker-corners:FILE.jsonl",
 )

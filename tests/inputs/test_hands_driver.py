@@ -466,7 +466,7 @@ def test_registry_reads_at_most_64_kib_of_line_1(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     path = tmp_path / "s.jsonl"
-    path.write_bytes(b"x" * (10 * drv.MAX_HEADER_BYTES))  # one long line, no newline
+    path.write_bytes(b"x" * (10 * header_mod.MAX_HEADER_BYTES))  # one long line, no newline
     sizes: list[int] = []
     real_open = open
 
@@ -487,7 +487,7 @@ def test_registry_reads_at_most_64_kib_of_line_1(
     monkeypatch.setattr(header_mod, "open", lambda *a, **k: Spy(real_open(*a, **k)), raising=False)
     with pytest.raises(InputError) as e:
         registry.read_header(path)
-    assert sizes == [drv.MAX_HEADER_BYTES]
+    assert sizes == [header_mod.MAX_HEADER_BYTES]
     assert (e.value.line, e.value.field) == (1, "format") and "longer than" in e.value.reason
 
 
