@@ -10,6 +10,8 @@ from inputs.frames import (
     HandFrame,
     MarkerFrame,
     MarkerObservation,
+    MasterArm,
+    MasterFrame,
     RejectedFrame,
     SessionHeader,
 )
@@ -26,6 +28,8 @@ __all__ = [
     "InputError",
     "MarkerFrame",
     "MarkerObservation",
+    "MasterArm",
+    "MasterFrame",
     "MissingPackage",
     "RejectedFrame",
     "SessionHeader",

@@ -10,6 +10,11 @@ Marker poses are OpenCV's: the camera frame has its origin at the optical centre
 right, +y down, +z away from the camera along the optical axis; the marker frame has its
 origin at the marker's centre, +x toward its right edge, +y toward its top edge, +z out of
 its printed face (so a marker facing the camera has +z toward the camera).
+
+Master-tool samples are in each master's own base frame (for the da Vinci Research Kit,
+the base of the MTM that `measured_cp` is reported in; for an imported data set, the frame
+it was recorded in), in metres; orientations are unit quaternions (w, x, y, z) taking
+tool-tip frame vectors into that base frame.
 """
 
 from __future__ import annotations
@@ -96,8 +101,9 @@ class RejectedFrame:
 
     `timestamp_us` is the best time known for it (the line's own when it could be read
     and is usable, else that of the last good frame), so the session can place it in time.
-    `stream` is the input stream it belongs to ("hands" or "marker"), or "" when that is
-    not known (a line of a multi-stream file that cannot be decoded, or names no stream).
+    `stream` is the input stream it belongs to ("hands", "marker" or "master"), or ""
+    when that is not known (a line of a multi-stream file that cannot be decoded, or names
+    no stream).
     """
 
     path: str
@@ -180,7 +186,54 @@ class MarkerFrame:
         return None
 
 
-Frame = HandFrame | MarkerFrame | RejectedFrame
+@dataclass(frozen=True, eq=False, slots=True)
+class MasterArm:
+    """One master tool (one hand's manipulator) at one time, in its base frame.
+
+    Attributes:
+        position_m: (3,) tool-tip position in the master's base frame [m].
+        orientation_wxyz: (4,) unit quaternion (w, x, y, z) of the tool-tip frame: it
+            rotates tool-tip frame vectors into the base frame.
+        gripper_rad: the gripper's opening angle [rad] (the dVRK's
+            `gripper/measured_js` position; larger is more open).
+    """
+
+    position_m: Vec3
+    orientation_wxyz: npt.NDArray[np.float64]
+    gripper_rad: float
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class MasterFrame:
+    """One sample of a master console: both tools and the pedals at one time.
+
+    Attributes:
+        frame_id: the sample's counter in its source (gaps are allowed).
+        timestamp_us: time of the sample [us].
+        left: the left master tool, or None when it was not reported.
+        right: the right master tool, or None when it was not reported.
+        clutch: the clutch pedal is held (the masters move without moving the robot).
+        operator_present: the operator's head is in the console (teleoperation allowed).
+        surgeme: the label of the surgical motion this sample belongs to (e.g. "S3" of
+            the ring-transfer vocabulary, "G1".."G15" of JIGSAWS), or None.
+        line: the line of the recording it was read from (0: not from a file).
+    """
+
+    frame_id: int
+    timestamp_us: int
+    left: MasterArm | None
+    right: MasterArm | None
+    clutch: bool
+    operator_present: bool
+    surgeme: str | None = None
+    line: int = 0
+
+    def arm(self, side: HandType) -> MasterArm | None:
+        """The left or right master tool."""
+        return self.left if side == "left" else self.right
+
+
+Frame = HandFrame | MarkerFrame | MasterFrame | RejectedFrame
 
 
 @dataclass(frozen=True, slots=True)

@@ -106,4 +106,5 @@ def _load_builtin() -> None:
     import inputs.hands.driver  # noqa: F401  (registers "hands")
     import inputs.marker.corners  # noqa: F401  (registers "marker-corners")
     import inputs.marker.driver  # noqa: F401  (registers "marker")
+    import inputs.master.driver  # noqa: F401  (registers "master")
     import inputs.streams  # noqa: F401  (registers "session")
