@@ -92,7 +92,10 @@ class RobotConfig:
             of physics steps.
         joint_speed_fraction: joints are scaled to at most this fraction of dq_max.
         joint_accel_fraction: per-tick joint velocity change at most this fraction
-            of ddq_max * tick.
+            of ddq_max * tick. The servos overshoot a commanded acceleration by up to
+            1.7x (measured at every physics step: a 0.5 m/s, 1 rad/s twist reversing its
+            turn at 0.9 dq_max reached 1.03 ddq_max with 0.6), so 0.55: 0.91 there, at
+            most 0.86 over random twist sequences.
         joint_limit_margin_rad: joints brake to stay this far inside [q_min, q_max].
         cart_lin_vel_max_m_s / cart_ang_vel_max_rad_s: twist clamp.
         cart_lin_acc_max_m_s2 / cart_ang_acc_max_rad_s2: twist change clamp.
@@ -110,12 +113,12 @@ class RobotConfig:
     physics_dt_s: float = 0.001
     control_rate_hz: float = DEFAULT_CONTROL_RATE_HZ
     joint_speed_fraction: float = 0.9
-    joint_accel_fraction: float = 0.6
+    joint_accel_fraction: float = 0.55
     joint_limit_margin_rad: float = 0.05
     cart_lin_vel_max_m_s: float = CART_LIN_VEL_MAX_M_S
     cart_ang_vel_max_rad_s: float = CART_ANG_VEL_MAX_RAD_S
     # The Panda's Cartesian spec (13 m/s^2, 25 rad/s^2) is the upper bound, but with the
-    # joints kept under 60 % of ddq_max (joint 2: 4.5 rad/s^2) the tip manages about
+    # joints kept under 55 % of ddq_max (joint 2: 4.1 rad/s^2) the tip manages about
     # 1.5 m/s^2 over most of the workspace (less stretched upward); a reachable default
     # keeps the velocity ramps symmetric (a commanded move lands where the integrated
     # twist says) instead of being time-scaled by the joint limits.

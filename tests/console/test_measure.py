@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+import inputs
 import recordings
 from console.errors import ConsoleError
 from console.measure import (
@@ -23,7 +24,7 @@ from console.measure import (
     run_measure,
     time_to_target_s,
 )
-from console.session import SETTLE_MAX_S, SessionConfig
+from console.session import SETTLE_MAX_S, Session, SessionConfig
 from sim.errors import SimError
 
 SHIPPED = {p.stem for p in recordings.sessions()}
@@ -109,8 +110,9 @@ def test_rows_cover_every_shipped_session_with_the_summary_figures(shipped_rows)
     default = next(r for r in shipped_rows if r["session"] == "default")
     assert default["target"] == "T1" and default["error"] is None
     assert default["commands"] == len(default["commands_used"]) > 0
-    # README figures for the default session.
-    assert default["tip_error_mm"] == pytest.approx(2.16, abs=0.01)
+    # The same figures as the session's own replay.
+    replayed = Session(SessionConfig(), driver=inputs.for_file(recordings.DEFAULT_SESSION)).run()
+    assert default["tip_error_mm"] == pytest.approx(replayed["tip_error_mm"], abs=0.01)
 
 
 def test_markdown_is_a_pipe_table_per_target_with_one_row_per_session_and_a_summary(

@@ -144,7 +144,11 @@ def test_the_rendered_video_decodes_to_the_same_marker_commands_as_the_corners(t
         for e in decode_events(inputs.for_file(out), SessionConfig())
         if e.source.value == "marker"
     ]
-    assert from_video and from_video == from_corners
+    # The same commands in the same order; an edge may fall a frame apart where the moving
+    # marker crosses a threshold (the renderer's noise is not the corners' 0.08 px).
+    assert from_video
+    assert [e[1:] for e in from_video] == [e[1:] for e in from_corners]
+    assert max(abs(a[0] - b[0]) for a, b in zip(from_video, from_corners, strict=True)) <= 2
 
 
 def test_a_bad_marker_line_is_rejected_naming_it_and_its_command_never_moves_the_needle(
