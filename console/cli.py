@@ -28,6 +28,17 @@ def _session_options(p: argparse.ArgumentParser) -> None:
         "--timeout-s", type=float, default=0.25, help="release after this long without frames"
     )
     g.add_argument(
+        "--scaling",
+        choices=["fixed", "adaptive"],
+        help="master-tool sessions: fixed ratio or adaptive motion scaling (default: the "
+        "recording's own, else adaptive)",
+    )
+    g.add_argument(
+        "--fixed-ratio", type=float, default=0.2, help="the ratio of --scaling fixed (0.2)"
+    )
+    g.add_argument("--scaling-config", type=Path, help="adaptive scaling YAML (default: shipped)")
+    g.add_argument("--task", type=Path, help="master-slave task YAML (default: ring transfer)")
+    g.add_argument(
         "--handover",
         choices=["auto", "gesture", "marker"],
         help="with hands and marker attached: who moves the needle (default: the mapping "
@@ -169,6 +180,26 @@ def _add_synth_two_stage_parser(sub: Any) -> None:
     p.add_argument("--json", action="store_true", help="print what was made as JSON")
 
 
+def _add_synth_master_parser(sub: Any) -> None:
+    p = sub.add_parser(
+        "master",
+        help="master-tool sessions: a simulated operator does the ring-transfer task",
+        description="A simulated operator of the given skill does the ring-transfer task at "
+        "a master console, closing the loop through the simulation (fixed or adaptive "
+        "motion scaling); writes a master-tool session labelled with its surgemes.",
+    )
+    p.add_argument("--out", type=Path, required=True, help="session file to write (.jsonl)")
+    p.add_argument(
+        "--skill",
+        default="intermediate",
+        help="novice, intermediate, expert, or a level from 0 (novice) to 1 (expert)",
+    )
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--scaling", choices=["fixed", "adaptive"], default="adaptive")
+    p.add_argument("--task", type=Path, help="task YAML (default: the shipped ring transfer)")
+    p.add_argument("--json", action="store_true", help="print what was made as JSON")
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog=PROG,
@@ -212,6 +243,38 @@ def build_parser() -> argparse.ArgumentParser:
     _add_synth_hands_parser(ssub)
     _add_synth_markers_parser(ssub)
     _add_synth_two_stage_parser(ssub)
+    _add_synth_master_parser(ssub)
+
+    p = sub.add_parser("import", help="turn other data sets into recorded sessions")
+    isub = p.add_subparsers(dest="import_kind", required=True, metavar="FORMAT")
+    i = isub.add_parser(
+        "jigsaws",
+        help="JIGSAWS kinematics (76 columns, 30 Hz) -> a master-tool session",
+        description="Convert a JIGSAWS kinematics file (kinematics/AllGestures/*.txt) into "
+        "a master-tool session of both master tools; --transcription labels each sample "
+        "with its gesture (see inputs/master/FORMAT.md).",
+    )
+    i.add_argument("file", type=Path, help="the kinematics .txt file")
+    i.add_argument("--out", type=Path, required=True, help="session file to write (.jsonl)")
+    i.add_argument("--transcription", type=Path, help="its transcription (START END G# lines)")
+    i.add_argument("--json", action="store_true", help="print what was written as JSON")
+
+    p = sub.add_parser("train", help="train the models the console ships")
+    tsub = p.add_subparsers(dest="train_kind", required=True, metavar="MODEL")
+    t = tsub.add_parser(
+        "surgemes",
+        help="the surgeme recognizer of adaptive motion scaling (a random forest)",
+        description="Simulate ring-transfer trials of operators of mixed skill at fixed "
+        "scaling, train the surgeme recognizer on their labelled kinematic windows, measure "
+        "it on held-out trials (other seeds and skill levels) and write it as JSON.",
+    )
+    t.add_argument("--trials", type=int, default=16, help="training trials (default 16)")
+    t.add_argument("--test-trials", type=int, default=6, help="held-out trials (default 6)")
+    t.add_argument("--seed", type=int, default=0, help="first training seed, the forest's seed")
+    t.add_argument(
+        "--out", type=Path, help="model file to write (default: mapping/assets/surgemes.json)"
+    )
+    t.add_argument("--json", action="store_true", help="print the evaluation as JSON")
 
     p = sub.add_parser("sim", help="simulation utilities")
     simsub = p.add_subparsers(dest="sim_cmd", required=True, metavar="COMMAND")
@@ -283,16 +346,24 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "bench",
         help="measure replay speed and pipeline cost",
-        description="Replay a session headless against bare mj_step (bench [SESSION]), or "
+        description="Replay a session headless against bare mj_step (bench [SESSION]), "
         "time the marker pipeline against bare ArUco detection on rendered frames "
-        "(bench marker; a session file named 'marker' is ./marker).",
+        "(bench marker), or compare fixed and adaptive motion scaling on simulated "
+        "operators (bench scaling). A session file named 'marker' or 'scaling' is ./marker.",
     )
     p.add_argument(
         "session",
         nargs="?",
         type=_bench_target,
-        metavar="SESSION|marker",
-        help="session to replay (default: shipped), or the word marker",
+        metavar="SESSION|marker|scaling",
+        help="session to replay (default: shipped), or the word marker or scaling",
+    )
+    p.add_argument(
+        "--trials", type=int, default=20, help="scaling: simulated operators (default 20)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="scaling: the operators' seed")
+    p.add_argument(
+        "--plot", type=Path, help="scaling: also draw the box plots of the metrics (.png)"
     )
     p.add_argument(
         "--repeat",
@@ -313,10 +384,11 @@ def build_parser() -> argparse.ArgumentParser:
 # `bench marker` is the marker benchmark, not a file; a session file named "marker" is
 # given as ./marker (compared as typed: pathlib would turn "./marker" into "marker").
 _BENCH_MARKER = "marker"
+_BENCH_SCALING = "scaling"
 
 
 def _bench_target(text: str) -> str | Path:
-    return _BENCH_MARKER if text == _BENCH_MARKER else Path(text)
+    return text if text in (_BENCH_MARKER, _BENCH_SCALING) else Path(text)
 
 
 def _session_config(args: argparse.Namespace):
@@ -337,7 +409,18 @@ def _session_config(args: argparse.Namespace):
         marker_config_path=getattr(args, "marker_config", None),
         marker_id=getattr(args, "marker_id", None),
         handover_mode=getattr(args, "handover", None),
+        scaling=getattr(args, "scaling", None),
+        fixed_ratio=_fixed_ratio(args),
+        scaling_config_path=getattr(args, "scaling_config", None),
+        task_path=getattr(args, "task", None),
     )
+
+
+def _fixed_ratio(args: argparse.Namespace) -> float:
+    r = getattr(args, "fixed_ratio", 0.2)
+    if not 0.0 < r <= 1.0:
+        raise ConsoleError(f"--fixed-ratio must be in (0, 1], not {r}")
+    return float(r)
 
 
 _MARKER_USAGE = "decode VIDEO_OR_DIR_OR_CAMERA --input marker --camera CALIB.yaml"
@@ -550,6 +633,10 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
+    if args.session == _BENCH_SCALING:
+        from console.bench_scaling import run as run_bench_scaling
+
+        return run_bench_scaling(args)
     if args.session == _BENCH_MARKER:
         from console.bench import run_bench_marker
 
@@ -574,9 +661,25 @@ def cmd_synth(args: argparse.Namespace) -> int:
         from console import synth_two_stage
 
         return synth_two_stage.run(args)
+    if args.synth_kind == "master":
+        from console import synth_master
+
+        return synth_master.run(args)
     from console import synth
 
     return synth.run(args)
+
+
+def cmd_import(args: argparse.Namespace) -> int:
+    from console import import_cmd
+
+    return import_cmd.run(args)
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from console import train_cmd
+
+    return train_cmd.run(args)
 
 
 def cmd_measure(args: argparse.Namespace) -> int:
@@ -602,6 +705,8 @@ COMMANDS = {
     "sim": cmd_sim,
     "bench": cmd_bench,
     "synth": cmd_synth,
+    "import": cmd_import,
+    "train": cmd_train,
     "measure": cmd_measure,
     "marker": cmd_marker_tool,
     "calibrate": cmd_marker_tool,

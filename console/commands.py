@@ -41,6 +41,8 @@ class FineCommand(enum.StrEnum):
 class Source(enum.StrEnum):
     GESTURE = "gesture"
     MARKER = "marker"
+    # Master tools: no debounced commands; the master motion itself drives the robot.
+    MASTER = "master"
 
 
 class EventKind(enum.StrEnum):

@@ -32,14 +32,19 @@ from console.handover import (
     wanted_owner,
 )
 from console.machines import DebouncedMachine, Event, Progress
+from console.teleop import Teleoperation
 from inputs.driver import Driver
-from inputs.frames import Frame, HandFrame, MarkerFrame, RejectedFrame
+from inputs.frames import Frame, HandFrame, MarkerFrame, MasterFrame, RejectedFrame
 from mapping.coarse import CoarseConfig, CoarseMapper, load_coarse_config
 from mapping.fine import FineConfig, FineMapper, load_fine_config
 from sim.command import HOLD, RobotState, RobotStatus, TipTwist
+from sim.instrument import KinematicInstrument
 from sim.metrics import axis_error_deg, tip_error_mm
 from sim.plan import NavigationPlan, Target, default_plan, load_plan
 from sim.robot import NeedleHolder, RobotConfig
+from sim.task import load_task
+
+SCALING_MODES = ("fixed", "adaptive")
 
 # After the last frame the session lets the robot come to rest for at most this long [s].
 SETTLE_MAX_S = 3.0
@@ -62,6 +67,16 @@ class SessionConfig:
         marker_id: follow only this marker (None: as the marker YAML says).
         handover_mode: who moves the needle when hands and marker are both attached:
             "auto", "gesture" or "marker" (None: as the mapping YAML says).
+        scaling: master-tool sessions: "fixed" (ratio `fixed_ratio`) or "adaptive"
+            motion scaling (None: the recording's own, else adaptive).
+        fixed_ratio: the ratio of fixed mode (the dVRK default 0.2).
+        scaling_config_path: adaptive-scaling YAML (None: shipped default).
+        task_path: the master-slave transfer task YAML (None: the shipped ring transfer).
+        operator_history_path: the operator's previous trials (JSON), for the adaptive
+            ratio's baseline skill β_b (eq. 3); None: no record (β_b = R_d).
+        beta_b: β_b itself, overriding the history (the scaling bench gives each simulated
+            operator its own fixed-mode trial as its history).
+        surgeme_model_path: the surgeme recognizer (None: the shipped model).
     """
 
     required_frames: int = 30
@@ -74,6 +89,13 @@ class SessionConfig:
     marker_config_path: Path | None = None
     marker_id: int | None = None
     handover_mode: str | None = None
+    scaling: str | None = None
+    fixed_ratio: float = 0.2
+    scaling_config_path: Path | None = None
+    task_path: Path | None = None
+    operator_history_path: Path | None = None
+    beta_b: float | None = None
+    surgeme_model_path: Path | None = None
 
     def marker_config(self) -> MarkerConfig:
         """The marker decoder's configuration (shipped default, or the file), with the
@@ -166,6 +188,8 @@ class _Stats:
 
 # Stream names (`Driver.streams`) -> the input they feed.
 STREAM_SOURCES = {"hands": Source.GESTURE, "marker": Source.MARKER}
+# Streams that do not go through a decoder and a debounced machine.
+DIRECT_STREAMS = ("master",)
 
 
 def driver_streams(driver: Driver | None) -> tuple[str, ...]:
@@ -245,13 +269,18 @@ class Session:
         self.clock = FrameClock()
         self.channels: dict[Source, Channel] = {}
         for name_ in streams:
+            if name_ in DIRECT_STREAMS:
+                continue
             source = STREAM_SOURCES.get(name_)
             if source is None:
-                raise ConsoleError(
-                    f"unknown input stream {name_!r}; known: {', '.join(STREAM_SOURCES)}"
-                )
+                known = ", ".join([*STREAM_SOURCES, *DIRECT_STREAMS])
+                raise ConsoleError(f"unknown input stream {name_!r}; known: {known}")
             self.channels[source] = self._channel(source)
-        if not self.channels:
+        if "master" in streams and self.channels:
+            raise ConsoleError(
+                "master tools cannot be attached together with hands or a marker (yet)"
+            )
+        if not self.channels and "master" not in streams:
             raise ConsoleError("a session needs at least one input stream")
         # One input: every frame is its own (the per-frame fast path).
         self._only = next(iter(self.channels.values())) if len(self.channels) == 1 else None
@@ -265,11 +294,15 @@ class Session:
                     f"handover mode must be one of {', '.join(m.value for m in HandoverMode)}, "
                     f"not {self.config.handover_mode!r}"
                 ) from None
-        first = next(iter(self.channels))
+        first = next(iter(self.channels)) if self.channels else Source.MASTER
         wanted = Source(self.handover_mode.value) if self.handover_mode.value != "auto" else first
         self.owner: Source = wanted if wanted in self.channels else first
         self.plan = self.loaded.plan
         self.robot = NeedleHolder(self.loaded.robot, self.plan)
+        self.teleop: Teleoperation | None = None
+        self.scaling_mode: str | None = None
+        if "master" in streams:
+            self.teleop = self._teleop()
         self.target: Target = self._choose_target()
         self.stats = _Stats()
         self.t_s = 0.0
@@ -283,6 +316,23 @@ class Session:
         self._last_status = RobotStatus.OK
         self._frames: Iterator[Frame] | None = None
         self._wall_start: float | None = None
+
+    def _teleop(self) -> Teleoperation:
+        from console.scaling_evidence import make_scaler
+
+        header = getattr(self.driver, "header", None)
+        extra = getattr(header, "extra", None) or {}
+        recorded = extra.get("scaling") if isinstance(extra, dict) else None
+        mode = self.config.scaling or (recorded if recorded in SCALING_MODES else "adaptive")
+        if mode not in SCALING_MODES:
+            raise ConsoleError(f"scaling must be one of {', '.join(SCALING_MODES)}, not {mode!r}")
+        self.scaling_mode = mode
+        task = load_task(self.config.task_path)
+        left = KinematicInstrument(task.start_m["left"])
+        scaler, evidence = make_scaler(
+            mode, self.config, task, robot_rot=lambda: self.robot.tip_rot_base
+        )
+        return Teleoperation(self.robot, left, task, scaler, evidence)
 
     def _channel(self, source: Source) -> Channel:
         c = self.config
@@ -300,8 +350,11 @@ class Session:
 
     @property
     def channel(self) -> Channel:
-        """The input that owns the motion."""
-        return self.channels[self.owner]
+        """The input that owns the motion (a master-tool session has none)."""
+        try:
+            return self.channels[self.owner]
+        except KeyError:
+            raise ConsoleError("a master-tool session has no debounced input") from None
 
     @property
     def source(self) -> Source:
@@ -322,6 +375,10 @@ class Session:
     @property
     def mapper(self) -> CoarseMapper | FineMapper:
         return self.channel.mapper
+
+    @property
+    def _mappers_at_rest(self) -> bool:
+        return all(ch.mapper.at_rest for ch in self.channels.values())
 
     @property
     def two_stage(self) -> bool:
@@ -369,8 +426,14 @@ class Session:
                 msg = self.robot.state().message
                 self.stats.messages.append(Message(t_s, None, "warning", msg))
                 self.stats.stops.append(Stop(t_s, "not_reachable", msg))
-                self._emit(self.machine.force_release(Reason.NOT_REACHABLE, t_s))
-                self.mapper.reset()
+                if self.channels:
+                    self._emit(self.machine.force_release(Reason.NOT_REACHABLE, t_s))
+                    self.mapper.reset()
+                if self.teleop is not None:
+                    # The master drives on, but the slave's target restarts from where it is.
+                    self.teleop.arms["right"].resync(
+                        self.robot.tip_pos_base_m, self.robot.tip_rot_base
+                    )
                 self.robot.command(HOLD)  # the robot brakes to rest, then holds
                 self._last_status = self.robot.status
 
@@ -416,6 +479,12 @@ class Session:
         if isinstance(frame, RejectedFrame):
             self.stats.rejected += 1
             self.stats.messages.append(Message(t, frame.frame_id, "error", frame.message))
+        if self.teleop is not None:
+            self._process_master(frame, t)
+            self.last_frame = frame
+            for o in self.observers:
+                o.on_frame(self)
+            return self.stats.events[n_before:]
         ch = self._only or self._channel_of(frame)
         events = []
         cand: Candidate | MarkerCandidate | None = None
@@ -433,6 +502,18 @@ class Session:
         for o in self.observers:
             o.on_frame(self)
         return self.stats.events[n_before:]
+
+    def _process_master(self, frame: Frame, t_s: float) -> None:
+        teleop = self.teleop
+        assert teleop is not None
+        if isinstance(frame, MasterFrame):
+            if self.estopped:
+                teleop.hold()
+                return
+            teleop.process(frame, t_s)
+        else:
+            teleop.hold()  # a sample that cannot be used: both slaves hold
+            self.robot.command(HOLD)
 
     # -- two-stage operation --------------------------------------------------------------
 
@@ -536,14 +617,14 @@ class Session:
         self.last_candidate = None
         t, dt = self.robot.t_s, SETTLE_STEP_S
         t_end = t + SETTLE_MAX_S
-        while t < t_end and not (self.mapper.at_rest and self.robot.at_rest):
-            self.robot.command(self.mapper.update(None, dt))
+        while t < t_end and not (self._mappers_at_rest and self.robot.at_rest):
+            self.robot.command(self.mapper.update(None, dt) if self.channels else HOLD)
             t += dt
             self._advance_robot(t)
             self.t_s = t
             for o in self.observers:
                 o.on_frame(self)
-        self.settled = self.mapper.at_rest and self.robot.at_rest
+        self.settled = self._mappers_at_rest and self.robot.at_rest
         self.settle_s = t - last_frame_t_s if t > last_frame_t_s else 0.0
         self.t_s = last_frame_t_s
         self._summary = self.summary()
@@ -558,6 +639,8 @@ class Session:
         until `clear_emergency_stop`."""
         self.estopped = True
         self.robot.emergency_stop()
+        if self.teleop is not None:
+            self.teleop.hold()
         for ch in self.channels.values():
             ch.mapper.reset()
             self._emit(ch.machine.emergency_stop(self.t_s))
@@ -572,10 +655,12 @@ class Session:
 
     @property
     def engaged(self) -> Command | None:
-        return self.machine.engaged
+        return self.machine.engaged if self.channels else None
 
     @property
     def progress(self) -> Progress:
+        if not self.channels:
+            return Progress(None, 0, self.config.required_frames)
         return self.machine.progress
 
     @property
@@ -614,8 +699,14 @@ class Session:
             "settled": self.settled,
             "settle_s": round(self.settle_s, 3),
             "stops": [x.to_json() for x in self.stats.stops],
-            "inputs": [c.value for c in self.channels],
+            "inputs": [c.value for c in self.channels] or ["master"],
             "handovers": [h.to_json() for h in self.stats.handovers],
             "messages": [m.to_json() for m in self.stats.messages],
             "wall_s": round(wall, 4),
+            **self._teleop_summary(),
         }
+
+    def _teleop_summary(self) -> dict[str, Any]:
+        if self.teleop is None:
+            return {}
+        return {"scaling": self.scaling_mode, **self.teleop.summary(self.t_s)}
