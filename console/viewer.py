@@ -4,6 +4,11 @@ An observer: it reads the session after the player has stepped it and never stee
 except through the operator's own controls (play, speed, target, emergency stop, the
 marker's neutral pose, and in a two-stage session the switch of who moves the needle).
 
+A master-tool session (`session.teleop`) shows, instead of the hands, the left
+(kinematic) instrument with its trail, the transfer task's critical areas and hand-over
+point (the place of the step in progress highlighted), and a "Motion scaling" panel:
+every factor of R(t), the clutch, the surgeme, the task step and a running plot of R(t).
+
 The scene is built once from the MuJoCo model (one mesh per geom, from its type and
 size) and then only poses, values and texts that changed are sent: every viser message
 goes to every browser.
@@ -12,6 +17,7 @@ goes to every browser.
 from __future__ import annotations
 
 import errno
+import math
 import socket
 import sys
 import threading
@@ -38,6 +44,7 @@ from inputs.marker.driver import DEFAULT_MARKER_LENGTH_M
 
 if TYPE_CHECKING:
     from console.session import Channel, Session
+    from console.teleop import Teleoperation
     from sim.command import RobotState
 
 UPDATE_HZ = 30.0
@@ -84,6 +91,25 @@ HANDOVER_CHOICES = tuple(m.value for m in HandoverMode)
 
 EVENTS_SHOWN = 10
 MESSAGES_SHOWN = 5
+
+# Master-tool sessions: the left instrument (a shaft standing on its tip), the task.
+LEFT_TOOL_COLOR = (60, 200, 255)
+LEFT_TRAIL_COLOR = (40, 120, 255)
+LEFT_SHAFT_LENGTH_M = 0.15
+LEFT_SHAFT_RADIUS_M = 0.002
+LEFT_TIP_RADIUS_M = 0.003
+# The critical areas are drawn at least this big (their tolerance is 2 mm).
+AREA_MIN_DISPLAY_RADIUS_M = 0.008
+AREA_COLOR = (0, 190, 170)
+AREA_OPACITY = 0.35
+HANDOVER_COLOR = (170, 90, 255)
+# The running plot of R(t): the last this many seconds of session time, sampled at most
+# this often [Hz, session time] and re-sent on each new step of this many [Hz, session
+# time]: twice a second at recorded speed, at most 20 times at the fastest replay.
+RATIO_PLOT_WINDOW_S = 30.0
+RATIO_PLOT_SAMPLE_HZ = 20.0
+RATIO_PLOT_HZ = 2.0
+RATIO_PLOT_STROKE = "#e6194b"
 
 Mesh = tuple[npt.NDArray[np.float32], npt.NDArray[np.uint32]]
 
@@ -259,6 +285,94 @@ def switch_pending(session: Session) -> bool:
     return bool(session.switch_pending)
 
 
+# The factors of R(t) the motion-scaling panel shows: `ScalingState` attribute, label, hint.
+SCALING_FACTORS: tuple[tuple[str, str, str], ...] = (
+    ("alpha_s", "α_s", "P(tool-tissue interaction), from the distance to the critical areas"),
+    ("alpha_m", "α_m", "P(dexterous operation), from the tools' speeds"),
+    ("alpha_i", "α_i", "P(bimanual operation), from the distance between the tools"),
+    ("p_alpha", "P(α)", "P(precise operation): situation awareness"),
+    ("beta_b", "β_b", "baseline skill, from the operator's previous trials (eq. 3)"),
+    ("beta_r", "β_r", "real-time skill of the last segment (eq. 8)"),
+    ("gamma_d", "γ_d", "pre-operative data: the distance to the critical areas (eq. 9)"),
+    ("gamma_m", "γ_m", "pre-trained model: the surgeme's precise degree (eq. 10)"),
+)
+
+
+def format_factor(value: float | None, digits: int = 3) -> str:
+    """A factor of R(t) with `digits` decimals, "—" for none (None or NaN)."""
+    if value is None or not math.isfinite(value):
+        return "—"
+    return f"{value:.{digits}f}"
+
+
+def format_ratio(state: Any) -> str:
+    """ "0.312 (eq. 11: 0.305)": R(t) as applied, then (adaptive scaling) eq. 11 before
+    its bounds and smoothing; "—" before the first master sample.
+
+    Args:
+        state: the scaler's latest `mapping.scaling.ScalingState`, or None.
+    """
+    if state is None:
+        return "—"
+    text = format_factor(state.ratio)
+    if state.adaptive:
+        text += f" (eq. 11: {format_factor(state.ratio_raw)})"
+    return text
+
+
+def format_task_step(task: Any, index: int) -> str:
+    """ "3/12 right → C release": the step in progress, "done (12/12)" after the last.
+
+    Args:
+        task: the `sim.task.TransferTask`.
+        index: the task monitor's `index` (0-based, the step in progress).
+    """
+    n = len(task.steps)
+    if index >= n:
+        return f"done ({n}/{n})"
+    step = task.steps[index]
+    return f"{index + 1}/{n} {step.arm} → {step.to} {step.action}"
+
+
+def format_clutch(held: bool, presses: int) -> str:
+    """ "held · 3 presses", or "released · 1 press"."""
+    return f"{'held' if held else 'released'} · {presses} press{'' if presses == 1 else 'es'}"
+
+
+def format_surgeme(recognizer: Any, label: str | None) -> str:
+    """The surgeme the recognition model sees and its precise degree, then the
+    recording's own label: "S4 (ξ 1, p 0.82) · label S4".
+
+    Args:
+        recognizer: the online surgeme recognizer (with `surgeme`, `xi`, `probability`),
+            None for fixed scaling (which needs none).
+        label: the latest master sample's `surgeme`, or None.
+    """
+    parts = []
+    if recognizer is not None:
+        name = getattr(recognizer, "surgeme", None)
+        if name is None:
+            parts.append("none yet (window filling)")
+        else:
+            p = getattr(recognizer, "probability", None)
+            prob = f", p {p:.2f}" if p is not None else ""
+            parts.append(f"{name} (ξ {getattr(recognizer, 'xi', None)}{prob})")
+    if label:
+        parts.append(f"label {label}")
+    return " · ".join(parts) or "—"
+
+
+def ratio_axis_max(scaler: Any) -> float | None:
+    """Top of the R(t) plot's axis: a little above the adaptive ratio's upper bound or the
+    fixed ratio; None (the plot's own range) for a scaler that tells neither."""
+    top = getattr(getattr(getattr(scaler, "config", None), "ratio", None), "maximum", None)
+    if top is None:
+        top = getattr(scaler, "ratio", None)
+    if not isinstance(top, int | float) or not math.isfinite(top) or top <= 0:
+        return None
+    return 1.15 * float(top)
+
+
 class MarkerView(NamedTuple):
     """Where the marker panel reads from, found on a session's driver.
 
@@ -386,6 +500,63 @@ def _format_messages(session: Session) -> str:
     return "  \n".join(f"`{m.t_s:8.2f} s` {m.level}: {m.text}" for m in reversed(msgs))
 
 
+class Trail:
+    """A polyline of a moving point, kept in chunks so that only the newest chunk is
+    re-sent as it grows; the oldest chunks go once there are more than `TRAIL_POINTS`.
+
+    Args:
+        prefix: scene path of the chunks (`prefix/1`, `prefix/2`, ...).
+        color: RGB.
+    """
+
+    def __init__(self, prefix: str, color: tuple[int, int, int]) -> None:
+        self.prefix = prefix
+        self.color = color
+        self._done: deque[Any] = deque()
+        self._live: Any = None
+        self._points: list[npt.NDArray[np.float64]] = []
+        self._serial = 0
+
+    def reset(self) -> None:
+        """Remove every chunk from the scene."""
+        for h in self._done:
+            h.remove()
+        self._done.clear()
+        if self._live is not None:
+            self._live.remove()
+            self._live = None
+        self._points = []
+
+    def add(self, scene: Any, pos_m: npt.NDArray[np.float64]) -> None:
+        """Grow the live chunk by (3,) `pos_m` [m] (if it moved at least `TRAIL_MIN_STEP_M`);
+        a full chunk is left as sent and a new one begins."""
+        pts = self._points
+        if pts and np.linalg.norm(pts[-1] - pos_m) < TRAIL_MIN_STEP_M:
+            return
+        pts.append(np.array(pos_m, dtype=np.float64))
+        if len(pts) < 2:
+            return
+        arr = np.asarray(pts, dtype=np.float32)
+        segs = np.stack([arr[:-1], arr[1:]], axis=1)  # (N-1, 2, 3)
+        if self._live is None:
+            self._serial += 1
+            self._live = scene.add_line_segments(
+                f"{self.prefix}/{self._serial}",
+                segs,
+                self.color,
+                thickness=3.0,
+                thickness_units="screen",
+            )
+        else:
+            self._live.points = segs
+        if len(pts) >= TRAIL_CHUNK_POINTS:
+            self._done.append(self._live)
+            self._live = None
+            self._points = [pts[-1]]
+            while len(self._done) * (TRAIL_CHUNK_POINTS - 1) > TRAIL_POINTS:
+                self._done.popleft().remove()
+
+
 # -- the viewer ------------------------------------------------------------------------------
 
 
@@ -421,10 +592,11 @@ class Viewer:
         self._stop = threading.Event()
         self._sent: dict[str, Any] = {}
         self._geoms: list[tuple[int, Any]] = []
-        self._trail_done: deque[Any] = deque()
-        self._trail_live: Any = None
-        self._trail_points: list[npt.NDArray[np.float64]] = []
-        self._trail_serial = 0
+        self._trail = Trail("/trail", TRAIL_COLOR)
+        self._left_trail = Trail("/left_tool_trail", LEFT_TRAIL_COLOR)
+        self._teleop_gui = False
+        self._ratio_t_s: deque[float] = deque()
+        self._ratio: deque[float] = deque()
         self._generation = -1
         self._last_frame: Any = None
         self._marker_gui = False
@@ -589,12 +761,16 @@ class Viewer:
         )
         self._tip = scene.add_icosphere("/tip", radius=0.003, color=TRAIL_COLOR)
 
+        self._hands: dict[str, Any] = {}
+        teleop = getattr(session, "teleop", None)
+        if teleop is not None:  # master tools, not hands
+            self._build_teleop_scene(teleop)
+            return
         scene.add_frame("/hands", show_axes=False, position=HANDS_ORIGIN_BASE_M, wxyz=HANDS_WXYZ)
         scene.add_box("/hands/device", color=(40, 40, 40), dimensions=(0.08, 0.012, 0.03))
         scene.add_label(
             "/hands/label", "tracked hands", position=(0.0, 0.0, 0.0), font_screen_scale=0.7
         )
-        self._hands: dict[str, Any] = {}
         for side, color in HAND_COLORS.items():
             self._hands[side] = scene.add_line_segments(
                 f"/hands/{side}",
@@ -604,6 +780,69 @@ class Viewer:
                 thickness_units="screen",
                 visible=False,
             )
+
+    def _build_teleop_scene(self, teleop: Teleoperation) -> None:
+        """The left instrument, the task's critical areas and hand-over point, and the
+        marker of the place the step in progress goes to."""
+        server, _ = self._live()
+        scene = server.scene
+        task = teleop.task
+        radius = max(task.tolerance_m, AREA_MIN_DISPLAY_RADIUS_M)
+        places = [*task.critical_areas_m.items(), ("hand-over", task.handover_m)]
+        for name, pos in places:
+            color = HANDOVER_COLOR if name == "hand-over" else AREA_COLOR
+            scene.add_icosphere(
+                f"/task/{name}/area", radius=radius, color=color, opacity=AREA_OPACITY, position=pos
+            )
+            scene.add_label(
+                f"/task/{name}/label",
+                name,
+                position=np.asarray(pos) + np.array([0.0, 0.0, radius + 0.004]),
+                font_screen_scale=0.6,
+                anchor="bottom-center",
+            )
+        self._next_place = scene.add_icosphere(
+            "/task/next", radius=1.4 * radius, color=ACTIVE_COLOR, opacity=0.5, visible=False
+        )
+
+        # The left instrument: a shaft standing on its tip (it has no orientation).
+        self._left_tool = scene.add_frame(
+            "/left_tool", show_axes=False, position=teleop.left.tip_pos_m.copy()
+        )
+        shaft = geom_mesh(
+            mujoco.mjtGeom.mjGEOM_CYLINDER,
+            (LEFT_SHAFT_RADIUS_M, 0.5 * LEFT_SHAFT_LENGTH_M, 0.0),
+        )
+        if shaft is not None:
+            verts = shaft[0] + np.array([0.0, 0.0, 0.5 * LEFT_SHAFT_LENGTH_M], dtype=np.float32)
+            scene.add_mesh_simple("/left_tool/shaft", verts, shaft[1], color=LEFT_TOOL_COLOR)
+        scene.add_icosphere("/left_tool/tip", radius=LEFT_TIP_RADIUS_M, color=LEFT_TOOL_COLOR)
+        scene.add_label(
+            "/left_tool/label",
+            "left instrument",
+            position=(0.0, 0.0, LEFT_SHAFT_LENGTH_M + 0.01),
+            font_screen_scale=0.6,
+            anchor="bottom-center",
+        )
+
+    def _update_teleop_scene(self, teleop: Teleoperation) -> None:
+        server, _ = self._live()
+        tip = np.array(teleop.left.tip_pos_m, dtype=np.float64)
+        self._left_trail.add(server.scene, tip)
+        self._send(
+            "left_tip", tuple(np.round(tip, 6)), lambda _: setattr(self._left_tool, "position", tip)
+        )
+        index = teleop.monitor.index
+        task = teleop.task
+
+        def show_next(_: Any) -> None:
+            if index < len(task.steps):
+                self._next_place.position = np.asarray(task.place_m(task.steps[index].to))
+                self._next_place.visible = True
+            else:
+                self._next_place.visible = False
+
+        self._send("next_place", (self._generation, index), show_next)
 
     def _update_geoms(self, session: Session) -> None:
         data = session.robot.data
@@ -632,44 +871,6 @@ class Viewer:
             self._active_marker.position = t.target_base_m
 
         self._send("active_target", t.name, apply)
-
-    def _reset_trail(self) -> None:
-        for h in self._trail_done:
-            h.remove()
-        self._trail_done.clear()
-        if self._trail_live is not None:
-            self._trail_live.remove()
-            self._trail_live = None
-        self._trail_points = []
-
-    def _update_trail(self, tip_m: npt.NDArray[np.float64]) -> None:
-        """Grow the live chunk; a full chunk is left as sent and a new one begins."""
-        server, _ = self._live()
-        pts = self._trail_points
-        if pts and np.linalg.norm(pts[-1] - tip_m) < TRAIL_MIN_STEP_M:
-            return
-        pts.append(tip_m.copy())
-        if len(pts) < 2:
-            return
-        arr = np.asarray(pts, dtype=np.float32)
-        segs = np.stack([arr[:-1], arr[1:]], axis=1)  # (N-1, 2, 3)
-        if self._trail_live is None:
-            self._trail_serial += 1
-            self._trail_live = server.scene.add_line_segments(
-                f"/trail/{self._trail_serial}",
-                segs,
-                TRAIL_COLOR,
-                thickness=3.0,
-                thickness_units="screen",
-            )
-        else:
-            self._trail_live.points = segs
-        if len(pts) >= TRAIL_CHUNK_POINTS:
-            self._trail_done.append(self._trail_live)
-            self._trail_live = None
-            self._trail_points = [pts[-1]]
-            while len(self._trail_done) * (TRAIL_CHUNK_POINTS - 1) > TRAIL_POINTS:
-                self._trail_done.popleft().remove()
 
     def _update_hands(self, session: Session) -> None:
         # The hands' own latest frame: in a two-stage session the latest frame of all may
@@ -718,6 +919,10 @@ class Viewer:
             )
             self._time = gui.add_text("Time", "0.00 s", disabled=True)
 
+        teleop = getattr(session, "teleop", None)
+        if teleop is not None:
+            self._build_teleop_gui(session, teleop)
+
         with gui.add_folder("Command"):
             self._engaged = gui.add_text("Engaged command", "—", disabled=True)
             self._building = gui.add_text("Building up", "—", disabled=True)
@@ -741,6 +946,106 @@ class Viewer:
             self._events = gui.add_markdown("")
         with gui.add_folder("Messages", expand_by_default=False):
             self._messages = gui.add_markdown("")
+
+    def _build_teleop_gui(self, session: Session, teleop: Teleoperation) -> None:
+        server, _ = self._live()
+        gui = server.gui
+        self._teleop_gui = True
+        with gui.add_folder("Motion scaling"):
+            self._scaling_mode = gui.add_text(
+                "Mode", str(session.scaling_mode or "—"), disabled=True
+            )
+            self._ratio_text = gui.add_text(
+                "R(t)", "—", disabled=True, hint="R = β_b + β_r·γ_d − γ_m·P(α) (eq. 11)"
+            )
+            self._factors: dict[str, Any] = {}
+            for attr, label, hint in SCALING_FACTORS:
+                self._factors[attr] = gui.add_text(label, "—", disabled=True, hint=hint)
+            self._clutch = gui.add_text("Clutch", format_clutch(False, 0), disabled=True)
+            self._surgeme = gui.add_text("Surgeme", "—", disabled=True)
+            self._task_step = gui.add_text(
+                "Task step", format_task_step(teleop.task, teleop.monitor.index), disabled=True
+            )
+            top = ratio_axis_max(teleop.scaler)
+            empty = np.zeros(0, dtype=np.float64)
+            self._ratio_plot = gui.add_uplot(
+                (empty, empty),
+                (
+                    viser.uplot.Series(label="t [s]"),
+                    viser.uplot.Series(label="R(t)", stroke=RATIO_PLOT_STROKE, width=2),
+                ),
+                title=f"R(t), last {RATIO_PLOT_WINDOW_S:g} s",
+                scales={
+                    "x": viser.uplot.Scale(time=False, auto=True),
+                    "y": viser.uplot.Scale(range=(0.0, top))
+                    if top is not None
+                    else viser.uplot.Scale(auto=True),
+                },
+                legend=viser.uplot.Legend(show=False),
+                aspect=1.6,
+            )
+
+    def _update_teleop_gui(self, session: Session, teleop: Teleoperation) -> None:
+        if not self._teleop_gui:
+            return
+        _, player = self._live()
+        state = teleop.state
+        self._set_attr("scaling_mode", self._scaling_mode, "value", str(session.scaling_mode))
+        self._set_attr("ratio_text", self._ratio_text, "value", format_ratio(state))
+        # Fixed scaling's factors are neutral placeholders, not evidence: not shown.
+        shown = state is not None and state.adaptive
+        for attr, handle in self._factors.items():
+            value = format_factor(getattr(state, attr)) if shown else "—"
+            self._set_attr(f"factor_{attr}", handle, "value", value)
+        frame = teleop.last_frame
+        held = frame is not None and frame.clutch
+        self._set_attr(
+            "clutch", self._clutch, "value", format_clutch(held, teleop.stats.clutch_count)
+        )
+        recognizer = getattr(getattr(teleop, "evidence", None), "recognizer", None)
+        label = frame.surgeme if frame is not None else None
+        self._set_attr("surgeme", self._surgeme, "value", format_surgeme(recognizer, label))
+        self._set_attr(
+            "task_step",
+            self._task_step,
+            "value",
+            format_task_step(teleop.task, teleop.monitor.index),
+        )
+        if state is None:  # before the first master sample (and after a restart)
+            empty = np.zeros(0, dtype=np.float64)
+            self._send(
+                "ratio_plot",
+                (self._generation, "empty"),
+                lambda _: setattr(self._ratio_plot, "data", (empty, empty)),
+            )
+            return
+        # The plot's samples: the ratio as this update finds it, at most
+        # `RATIO_PLOT_SAMPLE_HZ` of session time, over the last `RATIO_PLOT_WINDOW_S`.
+        t_s = float(state.t_s)
+        if not self._ratio_t_s or t_s - self._ratio_t_s[-1] >= 1.0 / RATIO_PLOT_SAMPLE_HZ - 1e-9:
+            self._ratio_t_s.append(t_s)
+            self._ratio.append(float(state.ratio))
+        while self._ratio_t_s and self._ratio_t_s[0] < t_s - RATIO_PLOT_WINDOW_S:
+            self._ratio_t_s.popleft()
+            self._ratio.popleft()
+        # Playing: re-sent on each new step of session time. Paused or at the end: on each
+        # new sample, so that the plot then shows them all.
+        if session.ended or not player.is_playing:
+            when: tuple[Any, ...] = (self._generation, "still", self._ratio_t_s[-1])
+        else:
+            when = (self._generation, math.floor(t_s * RATIO_PLOT_HZ))
+        self._send(
+            "ratio_plot",
+            when,
+            lambda _: setattr(
+                self._ratio_plot,
+                "data",
+                (
+                    np.array(self._ratio_t_s, dtype=np.float64),
+                    np.array(self._ratio, dtype=np.float64),
+                ),
+            ),
+        )
 
     def _build_handover_gui(self, session: Session) -> None:
         server, _ = self._live()
@@ -904,7 +1209,10 @@ class Viewer:
         with server.atomic():
             if player.generation != self._generation:
                 self._generation = player.generation
-                self._reset_trail()
+                self._trail.reset()
+                self._left_trail.reset()
+                self._ratio_t_s.clear()
+                self._ratio.clear()
                 self._last_frame = None
                 self._image_frame = None
                 self._image_sent_s = -np.inf
@@ -913,11 +1221,15 @@ class Viewer:
             # Once per update: each call runs the robot's kinematics and Jacobian.
             state = session.robot_state()
             tip = np.asarray(state.tip_pos_base_m, dtype=np.float64)
-            self._update_trail(tip)
+            self._trail.add(server.scene, tip)
             self._send(
                 "tip", tuple(np.round(tip, 6)), lambda _: setattr(self._tip, "position", tip)
             )
             self._update_hands(session)
+            teleop = getattr(session, "teleop", None)
+            if teleop is not None:
+                self._update_teleop_scene(teleop)
+                self._update_teleop_gui(session, teleop)
             self._update_gui(session, state)
             self._update_handover(session)
             self._update_marker(session)
