@@ -39,6 +39,11 @@ def _session_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--scaling-config", type=Path, help="adaptive scaling YAML (default: shipped)")
     g.add_argument("--task", type=Path, help="master-slave task YAML (default: ring transfer)")
     g.add_argument(
+        "--operator-history",
+        type=Path,
+        help="adaptive scaling: the operator's previous trials (JSON) for the baseline skill",
+    )
+    g.add_argument(
         "--handover",
         choices=["auto", "gesture", "marker"],
         help="with hands and marker attached: who moves the needle (default: the mapping "
@@ -413,6 +418,7 @@ def _session_config(args: argparse.Namespace):
         fixed_ratio=_fixed_ratio(args),
         scaling_config_path=getattr(args, "scaling_config", None),
         task_path=getattr(args, "task", None),
+        operator_history_path=getattr(args, "operator_history", None),
     )
 
 
