@@ -58,7 +58,8 @@ class Driver(OpenClose):
     @property
     def streams(self) -> tuple[str, ...]:
         """The input streams this driver yields frames of: "hands" (`HandFrame`s) and/or
-        "marker" (`MarkerFrame`s), in that order. The default is a hand input."""
+        "marker" (`MarkerFrame`s), in that order, or "master" (`MasterFrame`s). The
+        default is a hand input."""
         return ("hands",)
 
     @property

@@ -42,3 +42,23 @@ def closed_loop_session(tmp_path_factory) -> tuple[Path, dict]:
     out = tmp_path_factory.mktemp("sessions") / "to_target.jsonl"
     summary = closed_loop(out, SynthConfig(seed=11), OperatorConfig(seed=11), SessionConfig())
     return out, summary
+
+
+@pytest.fixture(scope="session")
+def short_master_file(tmp_path_factory) -> Path:
+    """The first 9 s of an expert's adaptive ring-transfer trial, as a master-tool file:
+    long enough for the first task step (the right tool grasps the ring at A), a few
+    clutches and the surgeme recognizer's first window; short to replay."""
+    from console.master_operator import MasterOperatorConfig
+    from console.synth_master import run_trial
+
+    out = tmp_path_factory.mktemp("master") / "trial.jsonl"
+    run_trial(
+        1.0,
+        0,
+        SessionConfig(scaling="adaptive"),
+        out=out,
+        operator=MasterOperatorConfig(seed=0, max_duration_s=9.0),
+        name="short",
+    )
+    return out

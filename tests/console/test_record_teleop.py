@@ -10,28 +10,13 @@ import pytest
 
 import inputs
 from console.cli import main
-from console.master_operator import MasterOperatorConfig
 from console.record import SCALING_SCALARS
 from console.session import Session, SessionConfig
-from console.synth_master import run_trial
-
-# Long enough for the first task step, a clutch and the first recognized surgeme.
-TRIAL_S = 9.0
 
 
 @pytest.fixture(scope="module")
-def master_file(tmp_path_factory) -> Path:
-    """The first seconds of an expert's adaptive trial, as a master-tool file."""
-    out = tmp_path_factory.mktemp("record_teleop") / "trial.jsonl"
-    run_trial(
-        1.0,
-        0,
-        SessionConfig(scaling="adaptive"),
-        out=out,
-        operator=MasterOperatorConfig(seed=0, max_duration_s=TRIAL_S),
-        name="short",
-    )
-    return out
+def master_file(short_master_file: Path) -> Path:
+    return short_master_file
 
 
 def _replay_rrd(capsys, session_file: Path, rrd: Path, *extra: str) -> None:

@@ -16,9 +16,7 @@ import numpy as np
 import pytest
 
 import inputs
-from console.master_operator import MasterOperatorConfig
 from console.session import Session, SessionConfig
-from console.synth_master import run_trial
 from console.viewer import (
     RATIO_PLOT_SAMPLE_HZ,
     RATIO_PLOT_WINDOW_S,
@@ -33,25 +31,10 @@ from console.viewer import (
 )
 from sim.task import default_task
 
-# The simulated operator gives up after this long: long enough for the first task step
-# (the right tool grasps the ring at A), a few clutches and the surgeme recognizer's
-# first window; short enough to replay in a fraction of a second.
-TRIAL_S = 9.0
-
 
 @pytest.fixture(scope="module")
-def master_file(tmp_path_factory) -> Path:
-    """The first seconds of an expert's adaptive trial, as a master-tool file."""
-    out = tmp_path_factory.mktemp("viewer_teleop") / "trial.jsonl"
-    run_trial(
-        1.0,
-        0,
-        SessionConfig(scaling="adaptive"),
-        out=out,
-        operator=MasterOperatorConfig(seed=0, max_duration_s=TRIAL_S),
-        name="short",
-    )
-    return out
+def master_file(short_master_file: Path) -> Path:
+    return short_master_file
 
 
 @pytest.fixture
