@@ -245,7 +245,7 @@ class LineParser(abc.ABC, Generic[ParsedT]):
     It holds what a line's check needs of the lines before it (the last accepted time),
     so a multi-stream reader (`inputs.streams`) parses a stream's lines exactly as that
     stream's own file driver does. A bad line gives a `RejectedFrame` (of `stream`),
-    never an exception. A subclass gives `parse_obj`.
+    never an exception. A subclass gives `frame_from_obj` (or overrides `parse_obj`).
 
     Args:
         path: the file, named in rejections.
@@ -306,9 +306,26 @@ class LineParser(abc.ABC, Generic[ParsedT]):
             return self.reject(line, None, e.reason, self.last_timestamp_us)
         return self.parse_obj(obj, line)
 
-    @abc.abstractmethod
     def parse_obj(self, obj: Any, line: int) -> ParsedT | RejectedFrame:
-        """A decoded frame object -> its frame or its rejection."""
+        """A decoded frame object -> its frame (now the last accepted one) or its rejection.
+
+        Formats whose frames come straight from the object give `frame_from_obj`; one
+        that does more (the marker's poses) overrides this instead.
+        """
+        try:
+            frame = self.frame_from_obj(obj, line)
+        except BadField as bad:
+            return self.reject_bad(obj, line, bad)
+        self.last_timestamp_us = frame.timestamp_us  # type: ignore[attr-defined]
+        return frame
+
+    def frame_from_obj(self, obj: Any, line: int) -> ParsedT:
+        """The frame of a decoded frame object, checked against the last accepted time.
+
+        Raises:
+            BadField: naming the first offending field.
+        """
+        raise NotImplementedError(f"{type(self).__name__} parses no frame objects")
 
 
 # --- reading a file -------------------------------------------------------------------

@@ -589,14 +589,8 @@ class HandLineParser(LineParser[HandFrame]):
         self.last_timestamp_us = frame.timestamp_us
         return frame
 
-    def parse_obj(self, obj: Any, line: int) -> HandFrame | RejectedFrame:
-        """A decoded frame object -> its frame or its rejection."""
-        try:
-            frame = _parse_frame(obj, line, self.last_timestamp_us, self.max_gap_s)
-        except BadField as bad:
-            return self.reject_bad(obj, line, bad)
-        self.last_timestamp_us = frame.timestamp_us
-        return frame
+    def frame_from_obj(self, obj: Any, line: int) -> HandFrame:
+        return _parse_frame(obj, line, self.last_timestamp_us, self.max_gap_s)
 
 
 class HandFileDriver(JsonlFileDriver[SessionHeader]):

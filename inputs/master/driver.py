@@ -359,14 +359,8 @@ class MasterLineParser(LineParser[MasterFrame]):
             return super().parse_text(text, line)
         return self.parse_obj(obj, line)
 
-    def parse_obj(self, obj: Any, line: int) -> MasterFrame | RejectedFrame:
-        """A decoded sample object -> its frame or its rejection."""
-        try:
-            frame = _parse_frame(obj, line, self.last_timestamp_us, self.max_gap_s)
-        except BadField as bad:
-            return self.reject_bad(obj, line, bad)
-        self.last_timestamp_us = frame.timestamp_us
-        return frame
+    def frame_from_obj(self, obj: Any, line: int) -> MasterFrame:
+        return _parse_frame(obj, line, self.last_timestamp_us, self.max_gap_s)
 
 
 class MasterFileDriver(JsonlFileDriver[MasterHeader]):
