@@ -31,13 +31,14 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from enum import Enum
 
 import numpy as np
 import numpy.typing as npt
 
 from inputs.frames import MasterArm, MasterFrame
+from inputs.marker.synth import minimum_jerk
 from sim.task import HANDOVER, TaskStep, TransferTask
 
 # It judges the ratio from the slave's motion over the last this long it can see [s].
@@ -69,11 +70,9 @@ class Skill:
         fitts_a_s: Fitts' law intercept [s].
         fitts_b_s: Fitts' law slope [s per bit] (index of difficulty log2(1 + A / w)).
         fitts_w_m: effective target width of a master reach [m].
-        endpoint_noise: sd of a reach's endpoint error as a fraction of its length.
-        floor_noise_m: sd of the endpoint error of the smallest reach [m].
+        endpoint_noise: sd of its hand's motor noise as a fraction of its speed.
         tremor_m: tremor amplitude of the hand on the master [m].
         curvature: the via-point's offset from the straight line, a fraction of the length.
-        precise_slowdown: reaches near a critical area take this much longer.
         grasp_s: time to close or open the gripper [s].
         clutch_pause_s: time to press or release the clutch pedal [s].
         hesitation_s: pause before each new reach [s].
@@ -92,10 +91,8 @@ class Skill:
     fitts_b_s: float
     fitts_w_m: float
     endpoint_noise: float
-    floor_noise_m: float
     tremor_m: float
     curvature: float
-    precise_slowdown: float
     grasp_s: float
     clutch_pause_s: float
     hesitation_s: float
@@ -123,10 +120,8 @@ class Skill:
             fitts_b_s=lerp(0.20, 0.10),
             fitts_w_m=0.01,
             endpoint_noise=lerp(0.10, 0.04),
-            floor_noise_m=lerp(0.0012, 0.0005),
             tremor_m=lerp(0.0002, 0.00005),
             curvature=lerp(0.12, 0.03),
-            precise_slowdown=lerp(1.8, 1.3),
             grasp_s=lerp(0.7, 0.4),
             clutch_pause_s=lerp(0.35, 0.18),
             hesitation_s=lerp(0.25, 0.08),
@@ -194,7 +189,6 @@ class _Reach:
     end_m: npt.NDArray[np.float64]
     bump_m: npt.NDArray[np.float64]
     coeffs: npt.NDArray[np.float64]  # (6, 3)
-    noisy: bool = True
 
     @classmethod
     def plan(
@@ -206,7 +200,6 @@ class _Reach:
         v0: npt.NDArray[np.float64],
         a0: npt.NDArray[np.float64],
         bump_m: npt.NDArray[np.float64],
-        noisy: bool,
     ) -> _Reach:
         big_t = duration_s
         d = end_m - start_m
@@ -215,7 +208,7 @@ class _Reach:
         c[3] = (20 * d - 12 * v0 * big_t - 3 * a0 * big_t**2) / (2 * big_t**3)
         c[4] = (-30 * d + 16 * v0 * big_t + 3 * a0 * big_t**2) / (2 * big_t**4)
         c[5] = (12 * d - 6 * v0 * big_t - a0 * big_t**2) / (2 * big_t**5)
-        return cls(t0_s, duration_s, start_m.copy(), end_m.copy(), bump_m, c, noisy)
+        return cls(t0_s, duration_s, start_m.copy(), end_m.copy(), bump_m, c)
 
     def at(self, t_s: float) -> tuple[npt.NDArray[np.float64], ...]:
         """(position, velocity, acceleration) at `t_s` (at rest at the end once past it)."""
@@ -228,11 +221,6 @@ class _Reach:
         k = 16.0 * u * u * (1 - u) * (1 - u)
         dk = 32.0 * u * (1 - u) * (1 - 2 * u) / self.duration_s
         return p + k * self.bump_m, v + dk * self.bump_m, a
-
-
-def _minimum_jerk(u: float) -> float:
-    u = min(1.0, max(0.0, u))
-    return u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
 
 
 @dataclass
@@ -299,7 +287,6 @@ class MasterOperator:
         self.step_index = 0
         self.frame_id = 0
         self.done_at_s: float | None = None
-        self.step_done_s: list[float] = []
         self._clutch = False
         self._start_step(0, 0.0)
 
@@ -417,7 +404,7 @@ class MasterOperator:
         if arm.phase is not _Phase.ACT:
             return arm.gripper_rad
         u = min(1.0, max(0.0, (t_s - arm.since_s) / self.skill.grasp_s))
-        arm.gripper_rad = arm.grip_from + (arm.grip_to - arm.grip_from) * _minimum_jerk(u)
+        arm.gripper_rad = arm.grip_from + (arm.grip_to - arm.grip_from) * minimum_jerk(u)
         return arm.gripper_rad
 
     def _reach_done(self, t_s: float, arm: _Arm) -> bool:
@@ -459,7 +446,7 @@ class MasterOperator:
                 n = float(np.linalg.norm(d))
                 u = d / n if n > 1e-9 else np.zeros(3)
                 back = arm.home_m - REPOSITION_FRACTION * (self._half - self.config.margin_m) * u
-                self._start_reach(t_s, arm, back - arm.pos_m, None, near=False, noisy=False)
+                self._reposition(t_s, arm, back - arm.pos_m)
                 arm.phase = _Phase.REPOSITION
         elif arm.phase is _Phase.REPOSITION:
             if self._reach_done(t_s, arm):
@@ -472,7 +459,6 @@ class MasterOperator:
                 arm.since_s = t_s + sk.clutch_pause_s
         elif arm.phase is _Phase.ACT:
             if t_s - arm.since_s >= sk.grasp_s + sk.hesitation_s:
-                self.step_done_s.append(t_s)
                 arm.phase = _Phase.IDLE
                 self._start_step(self.step_index + 1, t_s)
 
@@ -605,25 +591,13 @@ class MasterOperator:
         right, left = self.arms["right"].home_m, self.arms["left"].home_m
         return right if np.linalg.norm(pos - right) <= np.linalg.norm(pos - left) else left
 
-    def _start_reach(
-        self,
-        t_s: float,
-        arm: _Arm,
-        delta_m: npt.NDArray[np.float64],
-        slave_seen: npt.NDArray[np.float64] | None,
-        near: bool,
-        noisy: bool = True,
-    ) -> None:
+    def _reposition(self, t_s: float, arm: _Arm, delta_m: npt.NDArray[np.float64]) -> None:
+        """While clutched: a minimum-jerk move of its hand by `delta_m`, timed by Fitts'
+        law and bowed by its curvature, kept inside its workspace."""
         sk = self.skill
         amp = float(np.linalg.norm(delta_m))
         duration = sk.fitts_a_s + sk.fitts_b_s * math.log2(1.0 + amp / sk.fitts_w_m)
-        if near:
-            duration *= sk.precise_slowdown
         end = arm.pos_m + delta_m
-        if noisy:
-            sd = math.hypot(sk.endpoint_noise * amp, sk.floor_noise_m)
-            end = end + self.rng.normal(0.0, sd / math.sqrt(3.0), size=3)
-        # Keep the hand inside its workspace whatever the noise.
         home = arm.home_m
         end = np.clip(end, home - self._half, home + self._half)
         side = self.rng.normal(size=3)
@@ -632,9 +606,7 @@ class MasterOperator:
             side -= (side @ u) * u
         n = float(np.linalg.norm(side))
         bump = (side / n if n > 1e-12 else side) * sk.curvature * amp
-        arm.reach = _Reach.plan(
-            t_s, duration, arm.pos_m, end, np.zeros(3), np.zeros(3), bump, noisy
-        )
+        arm.reach = _Reach.plan(t_s, duration, arm.pos_m, end, np.zeros(3), np.zeros(3), bump)
         arm.reaches += 1
 
     # -- figures ------------------------------------------------------------------------
@@ -642,7 +614,3 @@ class MasterOperator:
     @property
     def clutches(self) -> int:
         return sum(a.clutches for a in self.arms.values())
-
-
-def with_seed(config: MasterOperatorConfig, seed: int) -> MasterOperatorConfig:
-    return replace(config, seed=seed)
