@@ -193,13 +193,9 @@ DIRECT_STREAMS = ("master",)
 
 
 def driver_streams(driver: Driver | None) -> tuple[str, ...]:
-    """The streams a driver yields ("hands", "marker"); hands when it does not say."""
-    if driver is None:
-        return ("hands",)
-    streams = getattr(driver, "streams", None)
-    if streams:
-        return tuple(streams)
-    return ("marker",) if getattr(driver, "kind", None) == "marker" else ("hands",)
+    """The streams a driver yields (`Driver.streams`: "hands", "marker", "master");
+    hands for a session fed by hand without a driver."""
+    return tuple(driver.streams) if driver is not None else ("hands",)
 
 
 @dataclass

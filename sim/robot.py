@@ -80,6 +80,13 @@ RESYNC_JOINT_SPEED_RAD_S = 1e-2
 # at every physics step on a 0.5 m/s move and stop: plain steps 4.4 (and 47 for a halt),
 # 4 pieces 1.02, 5 pieces 0.91, 10 pieces 0.71 (with the 0.6 acceleration budget).
 SUBSTEPS = 10
+# A joint at its speed limit overshoots a commanded acceleration by up to 1.85x (random
+# twist sequences at 0.55 of ddq_max reached 1.015 ddq_max, every time with a joint at
+# 0.9 dq_max), against at most 1.6x below 0.75 dq_max. So above FAST_JOINT_SPEED of dq_max
+# the per-tick budget shrinks linearly, to FAST_ACCEL_SCALE of it at the speed limit. The
+# shipped gesture and marker sessions stay under 0.73 dq_max: they are unaffected.
+FAST_JOINT_SPEED = 0.75
+FAST_ACCEL_SCALE = 0.8
 
 
 @dataclass(frozen=True)
@@ -248,6 +255,7 @@ class NeedleHolder:
         # the full budget when joint 4 brakes at full stretch).
         self._two_ddq_brake = 2.0 * 0.5 * c.joint_accel_fraction * DDQ_MAX_RAD_S2
         self._inv_tick_dt = 1.0 / self._tick_dt_s
+        self._inv_fast_span = 1.0 / max(c.joint_speed_fraction - FAST_JOINT_SPEED, 1e-6)
         self._lin_dv_tick = c.cart_lin_acc_max_m_s2 * self._tick_dt_s
         self._ang_dv_tick = c.cart_ang_acc_max_rad_s2 * self._tick_dt_s
         self._q_lo = Q_MIN_RAD + c.joint_limit_margin_rad
@@ -609,6 +617,14 @@ class NeedleHolder:
             va /= over
         delta = dq - self._dq_cmd
         over = float((np.abs(delta) * self._inv_ddq_tick).max())
+        # A joint near its speed limit overshoots a commanded acceleration more: above
+        # FAST_JOINT_SPEED of dq_max the budget shrinks, to FAST_ACCEL_SCALE of it at the
+        # speed limit (see there).
+        fast = (float((np.abs(self._dq_cmd) * self._inv_dq_max).max()) - FAST_JOINT_SPEED) * (
+            self._inv_fast_span
+        )
+        if fast > 0.0:
+            over /= 1.0 - (1.0 - FAST_ACCEL_SCALE) * min(fast, 1.0)
         if over > 1.0:
             dq = self._dq_cmd + delta / over
             va = va_prev + (va - va_prev) / over
