@@ -83,3 +83,18 @@ def test_the_twist_is_feedforward_plus_pull_within_the_limits():
     assert servo_twist(arm, np.zeros(3), I3, 0.01, c).linear_m_s[0] == pytest.approx(0.5)
     arm.target_m = np.zeros(3)
     assert servo_twist(arm, np.zeros(3), I3, 0.01, c).is_zero
+
+
+@pytest.mark.parametrize("gap_mm", [0.2, 1.0, 5.0, 20.0, 80.0])
+@pytest.mark.parametrize("master_speed_m_s", [0.0, 0.05, 0.3])
+def test_the_slave_is_never_asked_faster_toward_its_target_than_it_can_stop_there(
+    gap_mm, master_speed_m_s
+):
+    # The master runs ahead toward +x and the slave lags `gap_mm` behind its target: the
+    # speed asked along the gap lets the slave brake to rest at the target.
+    c = MasterMappingConfig()
+    arm = ArmMapping(np.array([gap_mm * 1e-3, 0.0, 0.0]))
+    arm.last_step_m = np.array([master_speed_m_s * 0.01, 0.0, 0.0])
+    v = servo_twist(arm, np.zeros(3), I3, 0.01, c).linear_m_s[0]
+    assert 0.0 < v <= math.sqrt(2.0 * c.brake_m_s2 * gap_mm * 1e-3) + 1e-12
+    assert v <= c.max_speed_m_s
