@@ -12,8 +12,11 @@ How it moves, as people do at a console (the skill level sets every number):
   ceiling of its own far from the place, slower within a few centimetres of it) and moves
   its hand at that speed divided by the ratio, within what a hand can do (speed and
   acceleration). Its belief in the ratio follows what it sees the slave do for its hand's
-  motion (it starts out believing the dVRK's 0.2), so a ratio that changes changes how far
-  its hand travels, not where the slave ends.
+  motion while its hand moves steadily (it starts out believing the dVRK's 0.2; a
+  surprise it takes in faster), so a ratio that changes changes how far its hand travels,
+  not where the slave ends. After a pause (at rest, or clutched) it does not trust its
+  belief: it starts as if the ratio were the largest it has known, until it sees the
+  slave follow again.
 - Its hand is not perfect: a motor noise that grows with its speed, a path that bows out
   early in a move (more for a novice), and a physiological tremor (8-12 Hz) all the time.
 - It acts (closes or opens the gripper) once it sees the tip at rest within its aim of the
@@ -48,6 +51,18 @@ RECENT_S = 0.2
 REPOSITION_FRACTION = 0.7
 # How fast its belief in the ratio follows what it sees [s].
 BELIEF_TAU_S = 0.3
+# ... and faster when what it sees differs from what it believes by more than a third.
+SURPRISE_LOG = math.log(1.33)
+SURPRISE_TAU_S = 0.1
+# It judges the ratio only while its hand moves steadily: the slave follows the hand a
+# little late (the robot's ramps), so at the start and the end of a motion the slave's
+# displacement says little about the ratio. Steady: its hand's displacement in the two
+# halves of the window differ by at most this fraction.
+STEADY_FRACTION = 0.3
+# A belief it has not been able to check for this long (the hand at rest, or clutched) is
+# stale [s]: the ratio may have changed meanwhile, so it starts the next motion as if the
+# ratio were the largest it has seen, until it has seen the slave follow again.
+STALE_S = 0.5
 
 # Gripper opening [rad]: open, closed on the ring.
 GRIPPER_OPEN_RAD = 0.8
@@ -233,6 +248,7 @@ class _Arm:
     since_s: float = 0.0
     reach: _Reach | None = None
     believed_ratio: float = 0.2
+    believed_at_s: float = -math.inf
     surgeme: str = "S3"
     grip_from: float = GRIPPER_OPEN_RAD
     grip_to: float = GRIPPER_OPEN_RAD
@@ -288,6 +304,8 @@ class MasterOperator:
         self.frame_id = 0
         self.done_at_s: float | None = None
         self._clutch = False
+        # The largest ratio it has seen the slave follow its hand with.
+        self._largest_seen = c.believed_ratio
         self._start_step(0, 0.0)
 
     # -- perception ---------------------------------------------------------------------
@@ -502,6 +520,8 @@ class MasterOperator:
             return
         self._update_belief(t_s, arm, seen)
         r = max(arm.believed_ratio, 0.02)
+        if t_s - arm.believed_at_s > STALE_S:
+            r = max(r, self._largest_seen)  # cautious until it sees the slave follow
         m_then = self._master_at(arm, t_s - d)
         predicted = seen + r * (self.R_bm @ (arm.pos_m - m_then))
         error = goal - predicted
@@ -548,14 +568,23 @@ class MasterOperator:
         before = self._slave_seen(t_s - RECENT_S, arm.side)
         if before is None:
             return
-        dm = float(
-            np.linalg.norm(self._master_at(arm, t_s - d) - self._master_at(arm, t_s - d - RECENT_S))
-        )
+        m_end = self._master_at(arm, t_s - d)
+        m_mid = self._master_at(arm, t_s - d - 0.5 * RECENT_S)
+        m_start = self._master_at(arm, t_s - d - RECENT_S)
+        dm = float(np.linalg.norm(m_end - m_start))
         if dm < 0.001:
             return  # its hand barely moved: nothing to judge by
+        first, second = float(np.linalg.norm(m_mid - m_start)), float(np.linalg.norm(m_end - m_mid))
+        if abs(first - second) > STEADY_FRACTION * max(first, second):
+            return  # speeding up or slowing down: the slave's lag would fool it
         r_obs = min(1.0, max(0.02, float(np.linalg.norm(seen - before)) / dm))
-        a = min(1.0, (1.0 / self.config.rate_hz) / BELIEF_TAU_S)
+        # A surprise (the slave much faster or slower than it expected) it takes in faster.
+        surprised = abs(math.log(r_obs / max(arm.believed_ratio, 0.02))) > SURPRISE_LOG
+        tau = SURPRISE_TAU_S if surprised else BELIEF_TAU_S
+        a = min(1.0, (1.0 / self.config.rate_hz) / tau)
         arm.believed_ratio += a * (r_obs - arm.believed_ratio)
+        arm.believed_at_s = t_s
+        self._largest_seen = max(self._largest_seen, arm.believed_ratio)
 
     def _begin_action(self, t_s: float, arm: _Arm, step: TaskStep) -> None:
         arm.phase, arm.since_s = _Phase.ACT, t_s

@@ -30,7 +30,7 @@ GRIPPER_CLOSED_BELOW_RAD = 0.45
 class Scaler(Protocol):
     """Fixed or adaptive: the ratio of this sample from the evidence."""
 
-    def update(self, t_s: float, evidence: Any) -> Any: ...
+    def update(self, t_s: float, evidence: Any, hold: bool = False) -> Any: ...
 
 
 @dataclass
@@ -172,7 +172,9 @@ class Teleoperation:
         right_now = tips["right"]
         self.stats.slave_path_m += float(np.linalg.norm(right_now - self._right_prev))
         self._right_prev = right_now
-        self.state = self.scaler.update(t_s, self.evidence.build(t_s, tips, frame))
+        # Clutched (or away): the slaves stand still and the ratio holds (mapping.scaling).
+        held = frame.clutch or not frame.operator_present
+        self.state = self.scaler.update(t_s, self.evidence.build(t_s, tips, frame), hold=held)
         ratio = float(self.state.ratio)
         self.stats.ratios.append(ratio)
         self.stats.samples += 1

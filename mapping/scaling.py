@@ -344,9 +344,9 @@ class SituationConfig:
     """
 
     prior_precise: float = 0.5
-    tool_tissue: ChildNode = field(default_factory=lambda: ChildNode(0.95, 0.05))
+    tool_tissue: ChildNode = field(default_factory=lambda: ChildNode(0.85, 0.03))
     dexterous: ChildNode = field(default_factory=lambda: ChildNode(0.6, 0.4))
-    bimanual: ChildNode = field(default_factory=lambda: ChildNode(0.7, 0.2))
+    bimanual: ChildNode = field(default_factory=lambda: ChildNode(0.25, 0.01))
     object_distance_mm: FuzzyEvidence = field(
         default_factory=lambda: FuzzyEvidence(8.0, 3.0, 0.9, 0.05)
     )
@@ -357,7 +357,7 @@ class SituationConfig:
         default_factory=lambda: FuzzyEvidence(30.0, 10.0, 0.3, 0.8)
     )
     tool_distance_mm: FuzzyEvidence = field(
-        default_factory=lambda: FuzzyEvidence(30.0, 8.0, 0.9, 0.1)
+        default_factory=lambda: FuzzyEvidence(30.0, 8.0, 0.95, 0.02)
     )
 
     def __post_init__(self) -> None:
@@ -683,7 +683,7 @@ class BaselineConfig:
     """
 
     r_lower: float = -0.2
-    r_upper: float = 0.3
+    r_upper: float = 0.35
     max_mean_speed_m_s: float = 0.03
     max_clutches_plus_failures: int = 8
 
@@ -735,7 +735,8 @@ def baseline_skill(
         term(mean_speed_m_s, max_mean_speed_m_s),
         term(clutches_plus_failures, max_clutches_plus_failures),
     )
-    return r_lower + (r_upper - r_lower) * m
+    # (clipped: R_d + (R_u - R_d) * 1 can round past R_u)
+    return min(max(r_lower + (r_upper - r_lower) * m, min(r_lower, r_upper)), max(r_lower, r_upper))
 
 
 def baseline_skill_level(
@@ -802,7 +803,7 @@ class RealTimeSkillConfig:
     filter_margin_s: float = 0.1
     still_speed_m_s: float = 0.002
     curvature_floor_per_m: float = 0.01
-    epsilon_smoothness: float = 4.0
+    epsilon_smoothness: float = 4.5
     epsilon_gracefulness: float = 2.5
     initial: float = 0.5
 
@@ -1453,8 +1454,9 @@ class ScalingState:
 class Scaler(Protocol):
     """The motion-scaling interface: one `update` per frame."""
 
-    def update(self, t_s: float, evidence: ScalingEvidence) -> ScalingState:
-        """The ratio and its factors at time `t_s` [s]."""
+    def update(self, t_s: float, evidence: ScalingEvidence, hold: bool = False) -> ScalingState:
+        """The ratio and its factors at time `t_s` [s]; `hold`: the master is clutched
+        (or the operator away), the ratio stays as it is."""
         ...
 
     def reset(self) -> None:
@@ -1470,7 +1472,7 @@ class FixedScaler:
             raise ValueError(f"the ratio must be a positive number, got {ratio!r}")
         self.ratio = float(ratio)
 
-    def update(self, t_s: float, evidence: ScalingEvidence) -> ScalingState:
+    def update(self, t_s: float, evidence: ScalingEvidence, hold: bool = False) -> ScalingState:
         """The fixed ratio, whatever the evidence."""
         r = self.ratio
         return ScalingState(t_s, r, r, 0.0, 0.0, 0.0, 0.0, r, 0.0, 1.0, 1.0, adaptive=False)
@@ -1526,13 +1528,18 @@ class AdaptiveScaler:
         """The current R(t)."""
         return self._smoother.value
 
-    def update(self, t_s: float, evidence: ScalingEvidence) -> ScalingState:
+    def update(self, t_s: float, evidence: ScalingEvidence, hold: bool = False) -> ScalingState:
         """R(t) and its factors at time `t_s`.
 
         Args:
             t_s: the frame's time [s]; one not after the previous update keeps R, the
                 motion window and β_r as they are (the factors are still reported).
             evidence: the frame's evidence.
+            hold: the master is clutched (or the operator is away): R, the motion window
+                and β_r stay as they are while time goes on (the factors are still
+                reported). The slaves stand still meanwhile, so the situation has not
+                changed; a ratio that moved while the operator repositions the hand would
+                greet the release with a gain the operator has not seen.
 
         Raises:
             ValueError: `t_s` not finite, or ξ outside 0..N − 1.
@@ -1542,7 +1549,13 @@ class AdaptiveScaler:
         c = self.config
         e = evidence
         dt_s = 0.0 if self._t_prev is None else t_s - self._t_prev
-        if self._t_prev is None or dt_s > 0:
+        if hold:
+            if self._t_prev is None or dt_s > 0:
+                self._t_prev = t_s
+                if self._next_segment_s is not None:
+                    self._next_segment_s += dt_s  # the segment clock counts motion time
+            dt_s = 0.0
+        elif self._t_prev is None or dt_s > 0:
             self._t_prev = t_s
             if e.tip_pos_m is not None:
                 self._add_sample(t_s, e.tip_pos_m)

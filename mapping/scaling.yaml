@@ -10,8 +10,8 @@
 # operators of `contactless bench scaling` (console/master_operator.py, 20 of them from
 # novice to expert, ring transfer). The values marked "measured" below were chosen on it
 # (seed 0) and checked on seed 1: transport between pegs then runs at 0.4-0.6, locating
-# and grasping at a peg at 0.1-0.15, so the needle goes faster far away and more
-# precisely near a peg than with the fixed 0.2 (tip error at the pegs 0.20 -> 0.14 mm).
+# and grasping at a peg at 0.1-0.15, and a hand-over at 0.25-0.45, so the needle goes
+# faster far away and more precisely near a peg than with the fixed 0.2.
 
 # Situation awareness alpha: the fuzzy Bayesian network of Fig. 2 (paper II.B, eq. 1).
 # Root "precise operation"; children tool-tissue interaction (evidence OD), dexterous
@@ -22,14 +22,21 @@ situation:
   prior_precise: 0.5
   # P(child = true | precise = true / false). Each child makes precise operation more
   # likely (the loader refuses the opposite order: P(alpha) would stop being monotone).
-  # Tool-tissue interaction is the strongest sign (grasping at a target); bimanual
-  # operation (hand-over) next. Dexterous operation is a weak one: its evidence is fast
+  # Each is about the share of the time the child is true in the ring transfer's precise
+  # surgemes (S1, S2, S4, S5, S7) and in its coarse ones (S3, S6). Tool-tissue
+  # interaction: most precise work is at a peg (S2/S4/S5/S7), next to none of the moving.
+  # Bimanual operation: one precise surgeme in five is the hand-over (S1), and the tools
+  # never meet while moving. So a hand-over counts as precise although it is far from
+  # every peg (the paper's Fig. 5(c): a smaller range of the ratio in bimanual
+  # operation), while tools far apart say little (likelihood ratio 0.77). Measured:
+  # tool-tissue 0.95 / 0.05 with bimanual 0.7 / 0.2 left the hand-over at the upper bound
+  # 0.6 (P(alpha) 0.19 there: the far pegs outvoted the near tool); 0.8 / 0.2 left
+  # experts at 0.25 at the pegs. Dexterous operation is a weak sign: its evidence is fast
   # motion, which is also what a transport between targets looks like, and the ratio
-  # should not brake every fast transport. Measured: tool-tissue 0.8 / 0.2 left experts
-  # at 0.25 at the pegs (worse than fixed 0.2); 0.95 / 0.05 brings every skill to <= 0.15.
-  tool_tissue: {p_true_if_precise: 0.95, p_true_if_not_precise: 0.05}
+  # should not brake every fast transport.
+  tool_tissue: {p_true_if_precise: 0.85, p_true_if_not_precise: 0.03}
   dexterous: {p_true_if_precise: 0.6, p_true_if_not_precise: 0.4}
-  bimanual: {p_true_if_precise: 0.7, p_true_if_not_precise: 0.2}
+  bimanual: {p_true_if_precise: 0.25, p_true_if_not_precise: 0.01}
   # OD [mm], tool to the nearest critical area. small below ~8 mm, the scale of the
   # paper's delta_d = 10 mm (task.delta_d_mm); width 3 mm: "close" (small 0.73) within
   # 5 mm, "far" (small 0.02) beyond 20 mm. Measured: midpoint 10 / width 4 kept the ratio
@@ -46,8 +53,9 @@ situation:
   # RV [deg/s]: a wrist turn of a needle or a ring is ~30 deg/s; big above that.
   rotational_speed_deg_s: {midpoint: 30.0, width: 10.0, p_small_if_true: 0.3, p_small_if_false: 0.8}
   # TD [mm], between the two tool tips (inf with one tool: big). A hand-over brings the
-  # tips within ~2 cm: small below 30 mm (0.92 at 10 mm, 0.08 at 50 mm).
-  tool_distance_mm: {midpoint: 30.0, width: 8.0, p_small_if_true: 0.9, p_small_if_false: 0.1}
+  # tips within ~2 cm: small below 30 mm (0.92 at 10 mm, 0.08 at 50 mm). The tools come
+  # that close only to hand over (P(small | false) 0.02).
+  tool_distance_mm: {midpoint: 30.0, width: 8.0, p_small_if_true: 0.95, p_small_if_false: 0.02}
 
 # Baseline skill beta_b (paper II.C.1, eq. 3), from the operator's previous trials (an
 # OperatorHistory JSON file per operator):
@@ -60,9 +68,10 @@ baseline:
   # record (up to R_u = +0.2) lifts the precise surgemes off the lower bound, a jerky
   # segment (beta_r 0.5) lowers everything by 0.4. R_d is also beta_b of an operator
   # without history: the most careful level. Measured: R_u = 0.2 left the best operators
-  # below 0.5 in transport (49 % fewer clutches); 0.3 lets them reach the bound.
+  # below 0.5 in transport (49 % fewer clutches); 0.35 lets them reach the bound (0.3:
+  # 50.6 % fewer clutches on seed 0, 50.1 % on seed 1; 0.35: 51.9 % and 50.6 %).
   r_lower: -0.2
-  r_upper: 0.3
+  r_upper: 0.35
   # The database maxima of eq. 3, used unless computed from the stored histories
   # (database_maxima). The paper's operators averaged 14.5 / 22.9 mm/s (fixed / adaptive)
   # and 4.8 / 1.6 clutches per trial (IV.C); the maxima over single trials are taken a
@@ -100,7 +109,10 @@ real_time:
   # simulated operators' slave paths (stop-and-go, corrections, tremor): median S 3.1
   # (expert) to 4.5 (novice), median G 1.1 to 2.9; eps1 = 4 and eps2 = 2.5 put them at
   # beta_r 0.8 to 0.4 (eps1 = 3, eps2 = 1 gave 0.47 to 0.2: everyone "unskilled").
-  epsilon_smoothness: 4.0
+  # eps1 = 4.5 rather than 4: the slow corrections of the last millimetres before a peg
+  # are jerky by this measure, and that segment's low beta_r held the first second of
+  # the next transport down (8 operators, seed 0: 46 % fewer clutches with 4, 49 % with 4.5).
+  epsilon_smoothness: 4.5
   epsilon_gracefulness: 2.5
   # beta_r before the first segment: no evidence either way.
   initial: 0.5

@@ -41,11 +41,12 @@ def _replay(path, **config):
 
 
 class _Feeder:
-    """Master samples at 100 Hz into a fixed-ratio session; the left hand rests."""
+    """Master samples at 100 Hz into a fixed-ratio session (or an adaptive one); the
+    left hand rests."""
 
-    def __init__(self, ratio: float = 0.2) -> None:
+    def __init__(self, ratio: float = 0.2, scaling: str = "fixed") -> None:
         self.session = Session(
-            SessionConfig(scaling="fixed", fixed_ratio=ratio), streams=("master",)
+            SessionConfig(scaling=scaling, fixed_ratio=ratio), streams=("master",)
         )
         self.i = 0
         self.right = np.array([0.0, -0.15, 0.0])
@@ -92,6 +93,25 @@ def test_while_clutched_the_master_moves_and_the_robot_does_not_and_nothing_jump
     f.run(0.5, velocity_m_s=(0.0, 0.0, -0.04))
     after = f.run(1.5)[-1]
     assert (after - rest)[2] == pytest.approx(-0.004, abs=3e-4)
+
+
+def test_the_adaptive_ratio_holds_while_clutched_and_goes_on_from_there():
+    f = _Feeder(scaling="adaptive")
+    teleop = f.session.teleop
+    assert teleop is not None
+    ratios = []
+    for _ in range(150):  # a brisk move, then a clutched reposition, then the release
+        f.run(0.01, velocity_m_s=(0.1, 0.0, 0.0))
+        ratios.append(teleop.ratio)
+    moving = ratios[-1]
+    held = []
+    for _ in range(100):
+        f.run(0.01, velocity_m_s=(-0.2, 0.0, 0.0), clutch=True)
+        held.append(teleop.ratio)
+    assert held == [moving] * 100
+    f.run(0.01)
+    assert abs(teleop.ratio - moving) <= 1.5 * 0.01 + 1e-9  # no step on the release
+    assert len(set(ratios)) > 10  # (it did adapt while moving)
 
 
 def test_a_recorded_trial_replays_to_the_same_figures_and_twice_the_same(recorded):

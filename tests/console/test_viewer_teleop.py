@@ -106,7 +106,9 @@ def test_the_panel_shows_every_factor_the_clutch_the_surgeme_and_the_step(
         assert v._factors[attr].value == format_factor(getattr(state, attr)), attr
         assert v._factors[attr].value != "—", attr
     assert teleop.stats.clutch_count >= 1
-    assert v._clutch.value == format_clutch(False, teleop.stats.clutch_count)
+    assert teleop.last_frame is not None
+    held = teleop.last_frame.clutch
+    assert v._clutch.value == format_clutch(held, teleop.stats.clutch_count)
     recognizer = teleop.evidence.recognizer
     assert recognizer.surgeme is not None
     assert v._surgeme.value.startswith(f"{recognizer.surgeme} (ξ {recognizer.xi}, p ")

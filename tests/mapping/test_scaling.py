@@ -260,8 +260,8 @@ def test_the_baseline_of_a_history_uses_the_means_of_its_trials():
     m = database_maxima([h])
     assert m == BaselineMaxima(0.02, 4)
     assert baseline_skill_level(h, c, maxima=m) == pytest.approx(0.1)
-    # No config: the shipped R_u = 0.3 (same R_d and maxima), -0.2 + 0.5 * 0.375.
-    assert baseline_skill_level(h) == pytest.approx(-0.0125)
+    # No config: the shipped R_u = 0.35 (same R_d and maxima), -0.2 + 0.55 * 0.375.
+    assert baseline_skill_level(h) == pytest.approx(0.00625)
     assert baseline_skill_level(None) == -0.2
     assert baseline_skill_level(OperatorHistory("bob"), BaselineConfig(r_lower=0.05)) == 0.05
     assert database_maxima([OperatorHistory("bob")]) is None
@@ -633,3 +633,18 @@ def test_a_config_with_four_levels_reads_table_i_columns(tmp_path):
     sc = AdaptiveScaler(c)
     s = sc.update(0.0, ScalingEvidence(precise_degree=c.task.precise_degree("S2")))
     assert s.gamma_m == pytest.approx(1.1)
+
+
+def test_a_held_ratio_stays_while_time_goes_on_and_the_release_does_not_step():
+    sc = AdaptiveScaler(beta_b=0.2)
+    far = ScalingEvidence(60.0, 0.0, 0.0, math.inf, 60.0, 0)
+    near = ScalingEvidence(1.0, 0.0, 0.0, math.inf, 1.0, 1)
+    for k in range(100):
+        r = sc.update(k * 0.01, far).ratio
+    # Clutched for 2 s while the evidence says "precise": R does not move.
+    held = [sc.update(1.0 + k * 0.01, near, hold=True).ratio for k in range(200)]
+    assert held == [r] * 200
+    # Released: R goes on from where it was, one rate-limited step a sample.
+    after = sc.update(3.0, near).ratio
+    rate = sc.config.ratio.rate_limit_per_s
+    assert after < r and r - after <= rate * 0.01 + 1e-12
