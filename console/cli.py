@@ -44,6 +44,18 @@ def _session_options(p: argparse.ArgumentParser) -> None:
         help="adaptive scaling: the operator's previous trials (JSON) for the baseline skill",
     )
     g.add_argument(
+        "--command-scaling",
+        choices=["off", "adaptive"],
+        help="gesture and marker sessions: the factors of the adaptive ratio scale the "
+        "commands' speed (slower near the targets), or off (default: the recording's own, "
+        "else off)",
+    )
+    g.add_argument(
+        "--command-scaling-config",
+        type=Path,
+        help="command scaling YAML (default: mapping/command_scaling.yaml)",
+    )
+    g.add_argument(
         "--handover",
         choices=["auto", "gesture", "marker"],
         help="with hands and marker attached: who moves the needle (default: the mapping "
@@ -104,6 +116,12 @@ def _add_synth_hands_parser(sub: Any) -> None:
     p.add_argument("--transition-frames", type=int, default=6, help="frames a gesture change takes")
     p.add_argument("--reaction-delay-s", type=float, default=0.25, help="operator's reaction delay")
     p.add_argument("--tolerance-mm", type=float, default=2.0, help="operator stops within this")
+    p.add_argument(
+        "--command-scaling",
+        choices=["off", "adaptive"],
+        default="off",
+        help="adaptive command speed (the operator then perceives the speed it sees); default off",
+    )
     p.add_argument("--json", action="store_true", help="print what was made as JSON")
 
 
@@ -174,6 +192,12 @@ def _add_synth_two_stage_parser(sub: Any) -> None:
     p.add_argument("--camera-rate-hz", type=float, default=30.0, help="camera frame rate")
     p.add_argument(
         "--corner-noise-px", type=float, default=0.08, help="detector corner noise sd [px]"
+    )
+    p.add_argument(
+        "--command-scaling",
+        choices=["off", "adaptive"],
+        default="off",
+        help="adaptive command speed (the operator then perceives the speed it sees); default off",
     )
     p.add_argument(
         "--video",
@@ -353,20 +377,35 @@ def build_parser() -> argparse.ArgumentParser:
         help="measure replay speed and pipeline cost",
         description="Replay a session headless against bare mj_step (bench [SESSION]), "
         "time the marker pipeline against bare ArUco detection on rendered frames "
-        "(bench marker), or compare fixed and adaptive motion scaling on simulated "
-        "operators (bench scaling). A session file named 'marker' or 'scaling' is ./marker.",
+        "(bench marker), compare fixed and adaptive motion scaling on simulated "
+        "operators (bench scaling), or the contactless commands with their speed scaling "
+        "off and on (bench commands). A session file named 'marker', 'scaling' or "
+        "'commands' is given as ./marker.",
     )
     p.add_argument(
         "session",
         nargs="?",
         type=_bench_target,
-        metavar="SESSION|marker|scaling",
-        help="session to replay (default: shipped), or the word marker or scaling",
+        metavar="SESSION|marker|scaling|commands",
+        help="session to replay (default: shipped), or the word marker, scaling or commands",
     )
     p.add_argument(
-        "--trials", type=int, default=20, help="scaling: simulated operators (default 20)"
+        "--trials",
+        type=int,
+        default=None,
+        help="scaling: simulated operators (default 20); commands: seeds per target (default 5)",
     )
-    p.add_argument("--seed", type=int, default=0, help="scaling: the operators' seed")
+    p.add_argument("--seed", type=int, default=0, help="scaling, commands: the operators' seed")
+    p.add_argument(
+        "--kind",
+        choices=["hands", "two-stage", "both"],
+        default="both",
+        help="commands: gestures alone, the two-stage run, or both (default)",
+    )
+    p.add_argument(
+        "--targets",
+        help="commands: comma-separated plan targets (default: every target of the plan)",
+    )
     p.add_argument(
         "--plot", type=Path, help="scaling: also draw the box plots of the metrics (.png)"
     )
@@ -390,10 +429,11 @@ def build_parser() -> argparse.ArgumentParser:
 # given as ./marker (compared as typed: pathlib would turn "./marker" into "marker").
 _BENCH_MARKER = "marker"
 _BENCH_SCALING = "scaling"
+_BENCH_COMMANDS = "commands"
 
 
 def _bench_target(text: str) -> str | Path:
-    return text if text in (_BENCH_MARKER, _BENCH_SCALING) else Path(text)
+    return text if text in (_BENCH_MARKER, _BENCH_SCALING, _BENCH_COMMANDS) else Path(text)
 
 
 def _session_config(args: argparse.Namespace):
@@ -419,6 +459,8 @@ def _session_config(args: argparse.Namespace):
         scaling_config_path=getattr(args, "scaling_config", None),
         task_path=getattr(args, "task", None),
         operator_history_path=getattr(args, "operator_history", None),
+        command_scaling=getattr(args, "command_scaling", None),
+        command_scaling_path=getattr(args, "command_scaling_config", None),
     )
 
 
@@ -639,9 +681,15 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
+    if args.session == _BENCH_COMMANDS:
+        from console.bench_commands import run as run_bench_commands
+
+        return run_bench_commands(args)
     if args.session == _BENCH_SCALING:
         from console.bench_scaling import run as run_bench_scaling
 
+        if args.trials is None:
+            args.trials = 20
         return run_bench_scaling(args)
     if args.session == _BENCH_MARKER:
         from console.bench import run_bench_marker

@@ -11,6 +11,15 @@ first and the descent last; for each move it plans how long to hold the gesture 
 command engages (it knows the 30-frame debounce and the ramps, as a user watching the
 progress bar does), releases with a little timing noise, waits until it has seen the tip
 come to rest, and corrects again until the tip is within its tolerance.
+
+With `perceive_speed` (for consoles whose command speed adapts, `mapping.command_scaling`)
+it no longer takes the mapping's speed as known: it keeps a belief g of how fast the
+needle goes (cruise g·speed, ramp-up min(1, g)·accel; the braking after a release it
+knows, the console never slows it), one for moves that start near the target (within
+`near_mm`, where it sees the needle slow down) and one for the others, plans its holds
+with it, and after each move compares the displacement it saw with the one it planned,
+moving the belief toward the gain that would have explained it. It is never told the
+multiplier.
 """
 
 from __future__ import annotations
@@ -60,6 +69,10 @@ class OperatorConfig:
         idle_end_s: hands shown at rest once done [s].
         max_duration_s: it gives up after this long [s].
         seed: random seed of its noise.
+        perceive_speed: learn the needle's speed from what it sees (module docstring)
+            instead of taking the mapping's as known.
+        learning_rate: share of the gap to the observed gain its belief moves per move.
+        near_mm: moves starting within this of the target get their own belief [mm].
     """
 
     reaction_delay_s: float = 0.25
@@ -71,6 +84,9 @@ class OperatorConfig:
     idle_end_s: float = 0.5
     max_duration_s: float = 90.0
     seed: int = 0
+    perceive_speed: bool = False
+    learning_rate: float = 0.6
+    near_mm: float = 20.0
 
 
 class SimulatedOperator:
@@ -126,6 +142,10 @@ class SimulatedOperator:
         self.done = False
         self.done_at_s: float | None = None
         self.moves = 0
+        # perceive_speed: its belief of the speed gain, near the target and away from it,
+        # and the move to learn from (zone, axis, where it started, the hold it meant).
+        self.speed_gain = {"near": 1.0, "far": 1.0}
+        self._last_move: tuple[str, int, float, float] | None = None
 
     # -- perception ---------------------------------------------------------------------
 
@@ -171,9 +191,41 @@ class SimulatedOperator:
 
     # -- planning -----------------------------------------------------------------------
 
-    def _hold_time_s(self, distance_m: float) -> float:
+    def _profile(self, gain: float) -> tuple[float, float, float]:
+        """(ramp-up, ramp-down, cruise speed) it expects with the speed gain `gain`."""
+        c = self.coarse
+        return c.accel_m_s2 * min(1.0, gain), c.decel_m_s2, c.speed_m_s * gain
+
+    def _distance_m(self, hold_s: float, gain: float) -> float:
+        """The displacement it expects from a command held `hold_s` with the gain `gain`."""
+        a, b, v = self._profile(gain)
+        tau = max(hold_s, 0.0)
+        if a * tau <= v:
+            return 0.5 * a * tau * tau + (a * tau) ** 2 / (2.0 * b)
+        return v * v / (2 * a) + v * (tau - v / a) + v * v / (2 * b)
+
+    def _observed_gain(self, hold_s: float, distance_m: float) -> float:
+        """The gain that explains `distance_m` after a hold of `hold_s` (bisection: the
+        displacement grows with the gain)."""
+        lo, hi = 0.05, 5.0
+        if self._distance_m(hold_s, hi) <= distance_m:
+            return hi
+        if self._distance_m(hold_s, lo) >= distance_m:
+            return lo
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            if self._distance_m(hold_s, mid) < distance_m:
+                lo = mid
+            else:
+                hi = mid
+        return 0.5 * (lo + hi)
+
+    def _hold_time_s(self, distance_m: float, gain: float = 1.0) -> float:
         """Time to keep a command engaged so that ramp-up, cruise and ramp-down cover `distance_m`."""
-        a, b, v = self.coarse.accel_m_s2, self.coarse.decel_m_s2, self.coarse.speed_m_s
+        if gain == 1.0:
+            a, b, v = self.coarse.accel_m_s2, self.coarse.decel_m_s2, self.coarse.speed_m_s
+        else:
+            a, b, v = self._profile(gain)
         # Accelerate for tau then decelerate: d = a tau^2/2 + (a tau)^2/(2b).
         k = 0.5 * a + a * a / (2.0 * b)
         tau = math.sqrt(max(distance_m, 0.0) / k)
@@ -228,13 +280,28 @@ class SimulatedOperator:
         if seen is None or not self._at_rest(t_s):
             self._next_decision_s = t_s + 0.02
             return
-        move = self._choose_move(np.asarray(target_base_m) - seen)
+        c = self.config
+        error = np.asarray(target_base_m) - seen
+        if c.perceive_speed and self._last_move is not None:
+            zone, axis, start, meant_s = self._last_move
+            moved = abs(float(seen[axis]) - start)
+            if moved > 2e-4 and meant_s > 0:  # a move it could see
+                g = self._observed_gain(meant_s, moved)
+                self.speed_gain[zone] += c.learning_rate * (g - self.speed_gain[zone])
+            self._last_move = None
+        move = self._choose_move(error)
         if move is None:
             self.done = True
             return
         command, distance = move
-        c = self.config
-        hold = self._hold_time_s(distance)
+        gain = 1.0
+        if c.perceive_speed:
+            zone = "near" if float(np.linalg.norm(error)) * 1e3 < c.near_mm else "far"
+            gain = self.speed_gain[zone]
+            axis = int(np.argmax(np.abs(self._dirs[command])))
+        hold = self._hold_time_s(distance, gain)
+        if c.perceive_speed:
+            self._last_move = (zone, axis, float(seen[axis]), hold)
         self._hold_s = hold * (1.0 + c.timing_noise * float(self.rng.standard_normal()))
         self._hold_s += c.timing_jitter_s * float(self.rng.standard_normal())
         self.command = command

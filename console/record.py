@@ -25,6 +25,12 @@ A master-tool session (`session.teleop`) adds:
 - `task/step`: each task step as it completes (text), `task/step_index`: the step in
   progress (0-based);
 - `task/critical_areas`, `task/handover`: the task's places (static).
+
+A gesture or marker session with the adaptive command speed on (`mapping.command_scaling`)
+adds, at every frame while it is on:
+- `command_scaling/multiplier`: m(t), the speed multiplier the mappers apply, and
+  `command_scaling/goal` (before its rate limit), `command_scaling/distance_mm` (θ as the
+  factors see it), `command_scaling/ratio` and each factor of R(t) (as `scaling/`).
 """
 
 from __future__ import annotations
@@ -84,6 +90,7 @@ class RerunRecorder:
         self._trail: list[np.ndarray] = []
         self._left_trail: list[np.ndarray] = []
         self._state: Any = None
+        self._command_state: Any = None
         self._surgeme: str | None = None
         self._surgeme_label: str | None = None
         self._steps_logged = 0
@@ -148,6 +155,7 @@ class RerunRecorder:
             )
         p = session.progress
         rec.log("commands/progress", rr.Scalars(p.fraction))
+        self._log_command_scaling(rec, session)
         teleop = getattr(session, "teleop", None)
         if teleop is not None:
             self._log_teleop(rec, teleop)
@@ -166,6 +174,22 @@ class RerunRecorder:
         tip_mm, axis_deg = session.errors(state)
         rec.log("metrics/tip_error_mm", rr.Scalars(tip_mm))
         rec.log("metrics/axis_error_deg", rr.Scalars(axis_deg))
+
+    def _log_command_scaling(self, rec: Any, session: Session) -> None:
+        """m(t) and its factors, once per frame while the command scaling is on."""
+        state = getattr(session, "command_scaling_state", None)
+        if state is None or state is self._command_state:
+            return
+        self._command_state = state
+        rr = self.rr
+        rec.log("command_scaling/multiplier", rr.Scalars(float(state.multiplier)))
+        rec.log("command_scaling/goal", rr.Scalars(float(state.goal)))
+        if np.isfinite(state.distance_mm):
+            rec.log("command_scaling/distance_mm", rr.Scalars(float(state.distance_mm)))
+        for name in SCALING_SCALARS:
+            value = getattr(state.ratio, name, None)
+            if value is not None:
+                rec.log(f"command_scaling/{name}", rr.Scalars(float(value)))
 
     def _log_teleop(self, rec: Any, teleop: Teleoperation) -> None:
         """The ratio and its factors, the clutch, the surgeme and the task's progress, each

@@ -36,6 +36,14 @@ from console.teleop import Teleoperation
 from inputs.driver import Driver
 from inputs.frames import Frame, HandFrame, MarkerFrame, MasterFrame, RejectedFrame
 from mapping.coarse import CoarseConfig, CoarseMapper, load_coarse_config
+from mapping.command_scaling import (
+    COMMAND_SCALING_MODES,
+    CommandScaler,
+    CommandScalingConfig,
+    CommandScalingState,
+    load_command_scaling_config,
+    load_command_scaling_mode,
+)
 from mapping.fine import FineConfig, FineMapper, load_fine_config
 from sim.command import HOLD, RobotState, RobotStatus, TipTwist
 from sim.instrument import KinematicInstrument
@@ -45,6 +53,8 @@ from sim.robot import NeedleHolder, RobotConfig
 from sim.task import load_task
 
 SCALING_MODES = ("fixed", "adaptive")
+# The Franka's Cartesian speed limit [m/s]: no multiplier may ask for more.
+CART_SPEED_LIMIT_M_S = 1.7
 
 # After the last frame the session lets the robot come to rest for at most this long [s].
 SETTLE_MAX_S = 3.0
@@ -77,6 +87,11 @@ class SessionConfig:
         beta_b: β_b itself, overriding the history (the scaling bench gives each simulated
             operator its own fixed-mode trial as its history).
         surgeme_model_path: the surgeme recognizer (None: the shipped model).
+        command_scaling: gesture and marker sessions: "off" (the configured command
+            speeds) or "adaptive" (the factors of R(t) scale them,
+            `mapping.command_scaling`); None: the recording's own, else the command
+            scaling YAML's (off).
+        command_scaling_path: command scaling YAML (None: shipped default).
     """
 
     required_frames: int = 30
@@ -96,6 +111,8 @@ class SessionConfig:
     operator_history_path: Path | None = None
     beta_b: float | None = None
     surgeme_model_path: Path | None = None
+    command_scaling: str | None = None
+    command_scaling_path: Path | None = None
 
     def marker_config(self) -> MarkerConfig:
         """The marker decoder's configuration (shipped default, or the file), with the
@@ -117,6 +134,8 @@ class Loaded:
     marker: MarkerConfig
     plan: NavigationPlan
     robot: RobotConfig
+    # Read when a session turns the adaptive command speed on (most leave it off).
+    command_scaling: CommandScalingConfig | None = None
 
     @classmethod
     def from_config(cls, config: SessionConfig) -> Loaded:
@@ -300,6 +319,19 @@ class Session:
         if "master" in streams:
             self.teleop = self._teleop()
         self.target: Target = self._choose_target()
+        # Adaptive command speed (gesture and marker sessions): the multiplier the
+        # mappers apply, 1 (exactly the configured speeds) while it is off.
+        self.speed_factor = 1.0
+        self.command_scaler: CommandScaler | None = None
+        self._scaling_off_pending = False
+        self._factor_stats: list[float] = []  # min, max, sum, count
+        self.command_scaling_mode: str | None = None
+        if self.channels:
+            if self.config.command_scaling_path is not None:
+                self._command_scaling_config()  # a file given is checked whole, at once
+            self.command_scaling_mode = self._command_scaling_mode()
+            if self.command_scaling_mode == "adaptive":
+                self.command_scaler = self._make_command_scaler()
         self.stats = _Stats()
         self.t_s = 0.0
         self.last_frame: Frame | None = None
@@ -329,6 +361,108 @@ class Session:
             mode, self.config, task, robot_rot=lambda: self.robot.tip_rot_base
         )
         return Teleoperation(self.robot, left, task, scaler, evidence)
+
+    # -- adaptive command speed ---------------------------------------------------------
+
+    def _command_scaling_config(self) -> CommandScalingConfig:
+        cfg = self.loaded.command_scaling
+        if cfg is None:
+            cfg = load_command_scaling_config(
+                self.config.command_scaling_path, self.config.scaling_config_path
+            )
+            self.loaded.command_scaling = cfg
+        # Never ask for more than the robot's Cartesian limits (the ramps are never
+        # raised: the coarse ramp-up is scaled by min(1, m), the fine ramps are kept).
+        top = max(cfg.gesture.maximum, cfg.marker.maximum, 1.0)
+        coarse, fine = self.loaded.coarse, self.loaded.fine
+        for what, speed, limit in (
+            ("gesture.maximum", coarse.speed_m_s * top, CART_SPEED_LIMIT_M_S),
+            ("marker.maximum", fine.speed_m_s * top, CART_SPEED_LIMIT_M_S),
+            (
+                "marker.maximum",
+                fine.jog_peak_and_accel(fine.jog_step_mm * 1e-3)[0] * top,
+                fine.speed_m_s,
+            ),
+        ):
+            if speed > limit * (1 + 1e-9):
+                where = self.config.command_scaling_path or "command scaling YAML"
+                raise ConsoleError(
+                    f"{where}: field '{what}': a multiplier of {top:g} asks for "
+                    f"{speed:.3g} m/s, above the limit of {limit:g} m/s"
+                )
+        return cfg
+
+    def _command_scaling_mode(self) -> str:
+        header = getattr(self.driver, "header", None)
+        extra = getattr(header, "extra", None) or {}
+        recorded = extra.get("command_scaling") if isinstance(extra, dict) else None
+        mode = self.config.command_scaling
+        if mode is None:
+            if recorded in COMMAND_SCALING_MODES:
+                mode = recorded
+            else:
+                mode = load_command_scaling_mode(self.config.command_scaling_path)
+        if mode not in COMMAND_SCALING_MODES:
+            raise ConsoleError(
+                f"command scaling must be one of {', '.join(COMMAND_SCALING_MODES)}, not {mode!r}"
+            )
+        return mode
+
+    def _make_command_scaler(self) -> CommandScaler:
+        from mapping.scaling import baseline_skill_level, load_operator_history
+
+        cfg = self._command_scaling_config()
+        beta_b = self.config.beta_b
+        if beta_b is None and self.config.operator_history_path is not None:
+            history = load_operator_history(self.config.operator_history_path)
+            beta_b = baseline_skill_level(history, cfg.scaling.baseline)
+        critical = np.array([t.target_base_m for t in self.plan.targets], dtype=np.float64)
+        return CommandScaler(cfg, critical, beta_b=beta_b, initial=self.speed_factor)
+
+    def set_command_scaling(self, mode: str) -> None:
+        """The operator's switch: "adaptive" or "off", live. Turning it on starts the
+        multiplier from where it is (1), turning it off ramps it back to 1 first (at the
+        rate limit), so the commanded speed never steps."""
+        if mode not in COMMAND_SCALING_MODES:
+            raise ConsoleError(
+                f"command scaling must be one of {', '.join(COMMAND_SCALING_MODES)}, not {mode!r}"
+            )
+        if not self.channels:
+            raise ConsoleError("command scaling is for gesture and marker sessions")
+        self.command_scaling_mode = mode
+        if mode == "adaptive":
+            self._scaling_off_pending = False
+            if self.command_scaler is None:
+                self.command_scaler = self._make_command_scaler()
+        elif self.command_scaler is not None:
+            self._scaling_off_pending = True
+
+    @property
+    def command_scaling_state(self) -> CommandScalingState | None:
+        """The multiplier and its factors at the latest frame (None while off)."""
+        return self.command_scaler.state if self.command_scaler is not None else None
+
+    def _update_speed_factor(self, t_s: float) -> None:
+        scaler = self.command_scaler
+        if scaler is None:
+            return
+        robot = self.robot
+        m = scaler.update(
+            t_s,
+            robot.tip_pos_base_m,
+            robot.tip_rot_base,
+            "marker" if self.owner is Source.MARKER else "gesture",
+            goal_override=1.0 if self._scaling_off_pending else None,
+        )
+        if self._scaling_off_pending and abs(m - 1.0) < 1e-9:
+            self.command_scaler = None
+            self._scaling_off_pending = False
+            m = 1.0
+        self.speed_factor = m
+        st = self._factor_stats
+        if not st:
+            st.extend((m, m, 0.0, 0.0))
+        st[0], st[1], st[2], st[3] = min(st[0], m), max(st[1], m), st[2] + m, st[3] + 1.0
 
     def _channel(self, source: Source) -> Channel:
         c = self.config
@@ -437,10 +571,11 @@ class Session:
         """The twist for the coming interval from the owner's engaged command."""
         ch = self.channel
         engaged = ch.machine.engaged
+        m = self.speed_factor
         if isinstance(ch.mapper, FineMapper):
             edge = any(e.kind is EventKind.ENGAGE and e.source is ch.source for e in events)
-            return ch.mapper.update(engaged, dt_s, engaged_now=edge)
-        return ch.mapper.update(engaged, dt_s)
+            return ch.mapper.update(engaged, dt_s, engaged_now=edge, speed_factor=m)
+        return ch.mapper.update(engaged, dt_s, speed_factor=m)
 
     def _channel_of(self, frame: Frame) -> Channel | None:
         if isinstance(frame, HandFrame):
@@ -481,6 +616,8 @@ class Session:
             for o in self.observers:
                 o.on_frame(self)
             return self.stats.events[n_before:]
+        if self.command_scaler is not None:
+            self._update_speed_factor(t)
         ch = self._only or self._channel_of(frame)
         events = []
         cand: Candidate | MarkerCandidate | None = None
@@ -614,7 +751,11 @@ class Session:
         t, dt = self.robot.t_s, SETTLE_STEP_S
         t_end = t + SETTLE_MAX_S
         while t < t_end and not (self._mappers_at_rest and self.robot.at_rest):
-            self.robot.command(self.mapper.update(None, dt) if self.channels else HOLD)
+            self.robot.command(
+                self.mapper.update(None, dt, speed_factor=self.speed_factor)
+                if self.channels
+                else HOLD
+            )
             t += dt
             self._advance_robot(t)
             self.t_s = t
@@ -700,7 +841,21 @@ class Session:
             "messages": [m.to_json() for m in self.stats.messages],
             "wall_s": round(wall, 4),
             **self._teleop_summary(),
+            **self._command_scaling_summary(),
         }
+
+    def _command_scaling_summary(self) -> dict[str, Any]:
+        if not self.channels:
+            return {}
+        out: dict[str, Any] = {"command_scaling": self.command_scaling_mode}
+        st = self._factor_stats
+        if st:
+            out["speed_factor"] = {
+                "min": round(st[0], 4),
+                "max": round(st[1], 4),
+                "mean": round(st[2] / st[3], 4),
+            }
+        return out
 
     def _teleop_summary(self) -> dict[str, Any]:
         if self.teleop is None:

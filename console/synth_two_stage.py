@@ -8,6 +8,11 @@ file (`inputs/STREAMS.md`): the hand frames as the tracker gives them, the marke
 detector sees it (its four image corners, projected from the marker's pose through the
 camera model, with the detector's sub-pixel noise). Each frame is round-tripped through
 the file format before the session sees it, so replaying the file reproduces the run.
+
+With the adaptive command speed (`SessionConfig.command_scaling`, `--command-scaling
+adaptive`) the header says so, and the gesture operator perceives the speed it sees
+(`OperatorConfig.perceive_speed`); the marker operator needs nothing: a jog keeps its
+step, and it waits to see the needle at rest before each decision anyway.
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ from console.frontend import MarkerFrontEnd
 from console.handover import HandoverMode
 from console.marker_operator import MarkerOperator, MarkerOperatorConfig
 from console.operator import OperatorConfig, SimulatedOperator
-from console.session import Session, SessionConfig
+from console.session import Observer, Session, SessionConfig
 from inputs.hands.driver import FORMAT as HANDS_FORMAT
 from inputs.hands.driver import UNITS as HANDS_UNITS
 from inputs.hands.driver import VERSION as HANDS_VERSION
@@ -93,6 +98,7 @@ def two_stage(
     config: SessionConfig,
     name: str | None = None,
     video: Path | None = None,
+    observers: Sequence[Observer] = (),
 ) -> dict[str, Any]:
     """Run both stages of the simulated operator through the pipeline and record them.
 
@@ -106,7 +112,9 @@ def two_stage(
         The session's summary (what replaying `out` gives), plus `moves` (gestures),
         `jogs` (marker commands engaged) and `missed` (marker commands that never engaged).
     """
-    session = Session(config, name=name or out.stem, streams=("hands", "marker"))
+    session = Session(
+        config, name=name or out.stem, streams=("hands", "marker"), observers=observers
+    )
     if session.handover_mode is not HandoverMode.AUTO:
         session.set_handover_mode(HandoverMode.AUTO)
     stream = HandStream(hands)
@@ -142,6 +150,8 @@ def two_stage(
         "hand_size": hands.hand_size,
         "reaction_delay_s": gestures.reaction_delay_s,
     }
+    if session.command_scaling_mode not in (None, "off"):
+        extra["command_scaling"] = session.command_scaling_mode
     streams = {
         "hands": {
             "format": HANDS_FORMAT,
@@ -295,11 +305,16 @@ def run(args: Any) -> int:
             raise ConsoleError(f"{name} must be >= 0, not {value}")
     if not 0.5 <= args.hand_size <= 1.5:
         raise ConsoleError(f"--hand-size must be between 0.5 and 1.5, not {args.hand_size}")
-    config = SessionConfig(plan_path=args.plan, target=args.target)
+    mode = getattr(args, "command_scaling", None)
+    config = SessionConfig(plan_path=args.plan, target=args.target, command_scaling=mode)
     result = two_stage(
         args.out,
         SynthConfig(seed=args.seed, hand_size=args.hand_size),
-        OperatorConfig(seed=args.seed, reaction_delay_s=args.reaction_delay_s),
+        OperatorConfig(
+            seed=args.seed,
+            reaction_delay_s=args.reaction_delay_s,
+            perceive_speed=mode == "adaptive",
+        ),
         MarkerOperatorConfig(
             seed=args.seed,
             reaction_delay_s=args.reaction_delay_s,

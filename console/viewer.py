@@ -9,6 +9,10 @@ A master-tool session (`session.teleop`) shows, instead of the hands, the left
 point (the place of the step in progress highlighted), and a "Motion scaling" panel:
 every factor of R(t), the clutch, the surgeme, the task step and a running plot of R(t).
 
+A gesture or marker session has a "Command speed" panel: the switch of the adaptive
+command speed (`mapping.command_scaling`, off or adaptive, live), the multiplier m(t) the
+mappers apply and the factors of R(t) it comes from.
+
 The scene is built once from the MuJoCo model (one mesh per geom, from its type and
 size) and then only poses, values and texts that changed are sent: every viser message
 goes to every browser.
@@ -88,6 +92,7 @@ MARKER_CANVAS_GREY = 128
 
 # The two-stage switch: who moves the needle (`console.handover.HandoverMode` values).
 HANDOVER_CHOICES = tuple(m.value for m in HandoverMode)
+COMMAND_SCALING_CHOICES = ("off", "adaptive")
 
 EVENTS_SHOWN = 10
 MESSAGES_SHOWN = 5
@@ -318,6 +323,20 @@ def format_ratio(state: Any) -> str:
     if state.adaptive:
         text += f" (eq. 11: {format_factor(state.ratio_raw)})"
     return text
+
+
+def format_multiplier(state: Any) -> str:
+    """ "0.42 (goal 0.35, 12.3 mm)": the command speed multiplier m(t), the bounded
+    R / R_ref it moves toward and θ as the factors see it; "1 (off)" without a state.
+
+    Args:
+        state: the session's `mapping.command_scaling.CommandScalingState`, or None.
+    """
+    if state is None:
+        return "1 (off)"
+    theta = state.distance_mm
+    where = f"{theta:.1f} mm" if math.isfinite(theta) else "no critical area"
+    return f"{state.multiplier:.2f} (goal {state.goal:.2f}, {where})"
 
 
 def format_task_step(task: Any, index: int) -> str:
@@ -601,6 +620,8 @@ class Viewer:
         self._last_frame: Any = None
         self._marker_gui = False
         self._handover_gui = False
+        self._command_scaling_gui = False
+        self._command_scaling_choice: str | None = None
         self._image_frame: Any = None
         self._image_sent_s = -np.inf
         self.update_error: str | None = None
@@ -930,6 +951,8 @@ class Viewer:
 
         if session.two_stage:
             self._build_handover_gui(session)
+        if session.channels:
+            self._build_command_scaling_gui(session)
 
         with gui.add_folder("Navigation"):
             names = list(session.plan.target_names)
@@ -1046,6 +1069,65 @@ class Viewer:
                 ),
             ),
         )
+
+    def _build_command_scaling_gui(self, session: Session) -> None:
+        server, _ = self._live()
+        gui = server.gui
+        self._command_scaling_gui = True
+        with gui.add_folder("Command speed"):
+            self._command_scaling = gui.add_dropdown(
+                "Adaptive speed",
+                COMMAND_SCALING_CHOICES,
+                initial_value=str(session.command_scaling_mode or "off"),
+                hint="adaptive: the factors of R(t) slow the commands near the targets",
+            )
+            self._command_scaling.on_update(self._on_command_scaling)
+            self._multiplier = gui.add_text(
+                "Multiplier",
+                format_multiplier(None),
+                disabled=True,
+                hint="m = R(t) / R_ref, bounded",
+            )
+            self._command_ratio = gui.add_text("R(t)", "—", disabled=True)
+            self._command_factors: dict[str, Any] = {}
+            for attr, label, hint in SCALING_FACTORS:
+                if attr == "alpha_i":  # one tool: no bimanual operation
+                    continue
+                self._command_factors[attr] = gui.add_text(label, "—", disabled=True, hint=hint)
+
+    def _on_command_scaling(self, _: Any) -> None:
+        _, player = self._live()
+        mode = str(self._command_scaling.value)
+        if mode not in COMMAND_SCALING_CHOICES:  # a browser can send anything
+            return
+        with player.lock:
+            session = player.session
+            # The viewer also sets the dropdown to the session's mode: only a change is
+            # the operator's.
+            if session.channels and session.command_scaling_mode != mode:
+                session.set_command_scaling(mode)
+                self._command_scaling_choice = mode
+
+    def _update_command_scaling(self, session: Session) -> None:
+        if not self._command_scaling_gui or not session.channels:
+            return
+        choice = self._command_scaling_choice
+        if choice is not None and session.command_scaling_mode != choice:
+            # A restart is not a change of mind: the operator's choice stays.
+            session.set_command_scaling(choice)
+        mode = str(session.command_scaling_mode or "off")
+        self._send(
+            "command_scaling_mode",
+            (self._generation, mode),
+            lambda _: setattr(self._command_scaling, "value", mode),
+        )
+        state = session.command_scaling_state
+        self._set_attr("multiplier", self._multiplier, "value", format_multiplier(state))
+        ratio = state.ratio if state is not None else None
+        self._set_attr("command_ratio", self._command_ratio, "value", format_ratio(ratio))
+        for attr, handle in self._command_factors.items():
+            value = format_factor(getattr(ratio, attr)) if ratio is not None else "—"
+            self._set_attr(f"command_factor_{attr}", handle, "value", value)
 
     def _build_handover_gui(self, session: Session) -> None:
         server, _ = self._live()
@@ -1232,6 +1314,7 @@ class Viewer:
                 self._update_teleop_gui(session, teleop)
             self._update_gui(session, state)
             self._update_handover(session)
+            self._update_command_scaling(session)
             self._update_marker(session)
 
 

@@ -4,6 +4,10 @@ An engaged command asks for a tip velocity of `speed_m_s` along its direction in
 robot base frame (forward +x, left +y, up +z by default). The asked velocity ramps
 toward it at `accel_m_s2` and back to rest at `decel_m_s2` once the command releases, so
 the motion never steps; the release itself is never delayed.
+
+A speed multiplier (`mapping.command_scaling`, adaptive command speed) scales the
+cruise speed and the ramp-up (by min(1, m): never faster than `accel_m_s2`); the
+ramp-down after a release is never slowed. m = 1 is the fixed mapping exactly.
 """
 
 from __future__ import annotations
@@ -123,22 +127,26 @@ class CoarseMapper:
         self.velocity_m_s = np.zeros(3)
         self._at_rest = True
 
-    def update(self, command: str | None, dt_s: float) -> TipTwist:
+    def update(self, command: str | None, dt_s: float, speed_factor: float = 1.0) -> TipTwist:
         """The twist to send now, `dt_s` after the previous update.
 
         Args:
             command: the engaged command's name, or None when none is engaged.
             dt_s: time since the last update [s]; 0 keeps the velocity as it is.
+            speed_factor: m, the multiplier of the cruise speed (> 0; the ramp-up is
+                scaled by min(1, m), the ramp-down never).
         """
         c = self.config
         if command is None and self._at_rest:
             return HOLD  # per-frame fast path: most frames ask for nothing
-        target = self._dirs[command] * c.speed_m_s if command is not None else np.zeros(3)
+        m = speed_factor if math.isfinite(speed_factor) and speed_factor > 0 else 1.0
+        target = self._dirs[command] * (c.speed_m_s * m) if command is not None else np.zeros(3)
         dv = target - self.velocity_m_s
         dv_norm = float(np.linalg.norm(dv))
         if dv_norm > 0.0:
             speeding_up = command is not None and float(target @ self.velocity_m_s) >= 0.0
-            limit = (c.accel_m_s2 if speeding_up else c.decel_m_s2) * max(dt_s, 0.0)
+            accel = c.accel_m_s2 * min(1.0, m) if speeding_up else c.decel_m_s2
+            limit = accel * max(dt_s, 0.0)
             if dv_norm > limit:
                 dv *= limit / dv_norm
             self.velocity_m_s = self.velocity_m_s + dv

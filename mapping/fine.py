@@ -13,6 +13,12 @@ Two modes:
   played out over `jog_duration_s` as a trapezoidal velocity profile (a triangle with
   `jog_ramp_fraction` 0.5), so the velocity never steps; the step does not depend on how
   long the command stays engaged. Only `FineMapper.reset()` (emergency stop) cuts it short.
+
+A speed multiplier m (`mapping.command_scaling`, adaptive command speed) scales the
+continuous speed and turn rate (the ramps are kept, so a release is never slowed); a jog
+keeps its step and plays out at m times its rate, m as at its engagement: its profile's
+clock runs at m and its velocity is m times the profile's, so it takes jog_duration_s / m.
+m = 1 is the fixed mapping exactly.
 """
 
 from __future__ import annotations
@@ -239,6 +245,7 @@ class _Jog(NamedTuple):
     kind: AxisKind
     axis_tool: npt.NDArray[np.float64]  # (3,)
     step: float  # [m] or [rad]
+    rate: float  # the speed multiplier at its engagement: its profile plays at this rate
 
 
 class FineMapper:
@@ -274,7 +281,13 @@ class FineMapper:
         self._jog_t_s = 0.0
         self._at_rest = True
 
-    def update(self, command: str | None, dt_s: float, engaged_now: bool = False) -> TipTwist:
+    def update(
+        self,
+        command: str | None,
+        dt_s: float,
+        engaged_now: bool = False,
+        speed_factor: float = 1.0,
+    ) -> TipTwist:
         """The twist to send now, `dt_s` after the previous update; it holds until the next.
 
         Args:
@@ -282,18 +295,21 @@ class FineMapper:
             dt_s: time since the last update [s]; 0 keeps the velocity as it is.
             engaged_now: `command` engaged at this update (its engagement edge); in jog
                 mode each edge starts one step, queued behind a step still playing.
+            speed_factor: m (> 0): continuous speed and rate times m; a jog engaged
+                now plays at m times its rate, its step unchanged.
 
         Raises:
             KeyError: `command` has no axis in the configuration.
         """
         dt_s = max(dt_s, 0.0) if math.isfinite(dt_s) else 0.0
+        m = speed_factor if math.isfinite(speed_factor) and speed_factor > 0 else 1.0
         if self.config.mode == "jog":
-            return self._update_jog(command, dt_s, engaged_now)
-        return self._update_continuous(command, dt_s)
+            return self._update_jog(command, dt_s, engaged_now, m)
+        return self._update_continuous(command, dt_s, m)
 
     # -- continuous -----------------------------------------------------------------
 
-    def _update_continuous(self, command: str | None, dt_s: float) -> TipTwist:
+    def _update_continuous(self, command: str | None, dt_s: float, m: float) -> TipTwist:
         c = self.config
         if command is None and self._at_rest:
             return HOLD  # per-frame fast path: most frames ask for nothing
@@ -302,30 +318,40 @@ class FineMapper:
         if command is not None:
             kind, axis = self._axes[command]
             if kind == "translate":
-                lin_target = axis * c.speed_m_s
+                lin_target = axis * (c.speed_m_s * m)
             else:
-                ang_target = axis * self._rate_rad_s
+                ang_target = axis * (self._rate_rad_s * m)
         self.linear_m_s = _ramp(self.linear_m_s, lin_target, c.accel_m_s2 * dt_s)
         self.angular_rad_s = _ramp(self.angular_rad_s, ang_target, self._ang_accel_rad_s2 * dt_s)
         return self._twist()
 
     # -- jog ------------------------------------------------------------------------
 
-    def _update_jog(self, command: str | None, dt_s: float, engaged_now: bool) -> TipTwist:
+    def _update_jog(
+        self, command: str | None, dt_s: float, engaged_now: bool, m: float
+    ) -> TipTwist:
         c = self.config
+        # A jog's own clock (`_jog_t_s`, profile time) runs at the multiplier of its
+        # engagement, r: a frame of dt_s plays dt_s·r of the profile at r times its
+        # speed, the same area, so the step does not depend on r (and r changing only
+        # from one jog to the next keeps each jog's profile whole).
         if self._jogs:
-            self._jog_t_s += dt_s
+            self._jog_t_s += dt_s * self._jogs[0].rate
         if engaged_now and command is not None:
             kind, axis = self._axes[command]
             step = c.jog_step_mm * 1e-3 if kind == "translate" else math.radians(c.jog_step_deg)
             if not self._jogs:
                 self._jog_t_s = 0.0
-            self._jogs.append(_Jog(kind, axis, step))
+            self._jogs.append(_Jog(kind, axis, step, m))
         if not self._jogs and self._at_rest:
             return HOLD
         # A jog with nothing left in the coming frame ends; the next queued one starts on
         # this frame, from its own beginning, so it lands exactly as a jog on its own does.
-        while self._jogs and self._jog_t_s + 0.5 * dt_s >= c.jog_duration_s:
+        while self._jogs and (
+            self._jog_t_s + 0.5 * dt_s >= c.jog_duration_s
+            if self._jogs[0].rate == 1.0
+            else self._jog_t_s >= c.jog_duration_s
+        ):
             self._jogs.popleft()
             self._jog_t_s = 0.0
         lin_target = np.zeros(3)
@@ -334,7 +360,19 @@ class FineMapper:
             # The speed at the middle of the coming frame (taken as long as the last one):
             # the frames' sum then matches the profile's area to second order.
             jog = self._jogs[0]
-            v = jog.axis_tool * (self._profile(self._jog_t_s + 0.5 * dt_s) * jog.step)
+            r = jog.rate
+            if r == 1.0:
+                v = jog.axis_tool * (self._profile(self._jog_t_s + 0.5 * dt_s) * jog.step)
+            else:
+                # Scaled, a jog's end seldom falls on a frame: the coming frame's average
+                # speed (the profile's area over it), so that the frames' sum is the step
+                # exactly, its last frame short of a full one included.
+                t0 = self._jog_t_s
+                if dt_s > 0:
+                    area = self._area(t0 + dt_s * r) - self._area(t0)
+                    v = jog.axis_tool * (area * jog.step / dt_s)
+                else:
+                    v = jog.axis_tool * (self._profile(t0) * jog.step * r)
             if jog.kind == "translate":
                 lin_target = v
             else:
@@ -342,10 +380,26 @@ class FineMapper:
         else:
             self._jog_t_s = 0.0
         # At a steady frame rate the profile never reaches these limits (its ramps are
-        # checked against them); they only bind when the frame period jumps.
+        # checked against them, and m <= 1 only lowers them); they only bind when the
+        # frame period jumps.
         self.linear_m_s = _ramp(self.linear_m_s, lin_target, c.accel_m_s2 * dt_s)
         self.angular_rad_s = _ramp(self.angular_rad_s, ang_target, self._ang_accel_rad_s2 * dt_s)
         return self._twist()
+
+    def _area(self, t_s: float) -> float:
+        """The unit jog's profile integrated from 0 to `t_s` (0 before, 1 after it)."""
+        c = self.config
+        big_t, ramp = c.jog_duration_s, c.jog_ramp_fraction * c.jog_duration_s
+        if t_s <= 0.0:
+            return 0.0
+        if t_s >= big_t:
+            return 1.0
+        peak = 1.0 / (big_t - ramp)
+        if t_s < ramp:
+            return 0.5 * peak * t_s * t_s / ramp
+        if t_s <= big_t - ramp:
+            return peak * (0.5 * ramp + (t_s - ramp))
+        return 1.0 - 0.5 * peak * (big_t - t_s) ** 2 / ramp
 
     def _profile(self, t_s: float) -> float:
         """Trapezoid velocity of a unit jog at `t_s` into it [1/s] (area 1)."""
