@@ -53,8 +53,6 @@ from sim.robot import NeedleHolder, RobotConfig
 from sim.task import load_task
 
 SCALING_MODES = ("fixed", "adaptive")
-# The Franka's Cartesian speed limit [m/s]: no multiplier may ask for more.
-CART_SPEED_LIMIT_M_S = 1.7
 
 # After the last frame the session lets the robot come to rest for at most this long [s].
 SETTLE_MAX_S = 3.0
@@ -371,37 +369,21 @@ class Session:
                 self.config.command_scaling_path, self.config.scaling_config_path
             )
             self.loaded.command_scaling = cfg
-        # Never ask for more than the robot's Cartesian limits (the ramps are never
-        # raised: the coarse ramp-up is scaled by min(1, m), the fine ramps are kept).
-        top = max(cfg.gesture.maximum, cfg.marker.maximum, 1.0)
-        coarse, fine = self.loaded.coarse, self.loaded.fine
-        for what, speed, limit in (
-            ("gesture.maximum", coarse.speed_m_s * top, CART_SPEED_LIMIT_M_S),
-            ("marker.maximum", fine.speed_m_s * top, CART_SPEED_LIMIT_M_S),
-            (
-                "marker.maximum",
-                fine.jog_peak_and_accel(fine.jog_step_mm * 1e-3)[0] * top,
-                fine.speed_m_s,
-            ),
-        ):
-            if speed > limit * (1 + 1e-9):
-                where = self.config.command_scaling_path or "command scaling YAML"
-                raise ConsoleError(
-                    f"{where}: field '{what}': a multiplier of {top:g} asks for "
-                    f"{speed:.3g} m/s, above the limit of {limit:g} m/s"
-                )
         return cfg
 
     def _command_scaling_mode(self) -> str:
         header = getattr(self.driver, "header", None)
         extra = getattr(header, "extra", None) or {}
         recorded = extra.get("command_scaling") if isinstance(extra, dict) else None
+        if recorded is not None and recorded not in COMMAND_SCALING_MODES:
+            where = getattr(self.driver, "path", None) or "the recording"
+            raise ConsoleError(
+                f"{where}: line 1: field 'command_scaling': expected one of "
+                f"{', '.join(COMMAND_SCALING_MODES)}, got {recorded!r}"
+            )
         mode = self.config.command_scaling
         if mode is None:
-            if recorded in COMMAND_SCALING_MODES:
-                mode = recorded
-            else:
-                mode = load_command_scaling_mode(self.config.command_scaling_path)
+            mode = recorded or load_command_scaling_mode(self.config.command_scaling_path)
         if mode not in COMMAND_SCALING_MODES:
             raise ConsoleError(
                 f"command scaling must be one of {', '.join(COMMAND_SCALING_MODES)}, not {mode!r}"

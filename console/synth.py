@@ -184,6 +184,11 @@ def run(args: argparse.Namespace) -> int:
             "moves": result["moves"],
         }
     else:
+        if getattr(args, "command_scaling", None) is not None:
+            raise ConsoleError(
+                "--command-scaling needs --target: a scripted session holds each gesture "
+                "for a fixed time, whatever the robot does"
+            )
         info = scripted_all_commands(args)
     if args.json:
         print(json.dumps(info))

@@ -352,6 +352,11 @@ class JsonlFileDriver(Driver, Generic[HeaderT]):
     def description(self) -> str:
         return f"{self.kind}:{self._path}"
 
+    @property
+    def path(self) -> Path:
+        """The session file."""
+        return self._path
+
     @abc.abstractmethod
     def _parse_header(self, raw: bytes) -> HeaderT:
         """Line 1's bytes, checked (InputError with `line=1` and the field at fault)."""

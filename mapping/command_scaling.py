@@ -77,7 +77,10 @@ class MultiplierBounds:
 
     Attributes:
         minimum: the slowest, as a share of the configured speed (> 0).
-        maximum: the fastest (>= minimum).
+        maximum: the fastest (minimum .. 1): the multiplier only ever slows a command
+            down. Faster than configured would lengthen the stop after a release with
+            m² (its braking is never scaled) and push the marker's jogs past the fine
+            mapping's own limits.
         distance_scale: the distance to the critical areas is divided by this before it
             goes into OD and θ, whose fuzzy sets (scaling.yaml) are drawn for a master
             tool's tip at 20-30 mm/s; a faster input reaches a target sooner, so it
@@ -98,6 +101,12 @@ class MultiplierBounds:
         if not self.minimum <= self.maximum:
             raise ConfigError(
                 f"expected maximum >= minimum ({self.minimum}), got {self.maximum}",
+                field="maximum",
+            )
+        if self.maximum > 1.0:
+            raise ConfigError(
+                f"expected at most 1 (the multiplier only slows the commands down), "
+                f"got {self.maximum}",
                 field="maximum",
             )
 

@@ -3,7 +3,8 @@
 # mapping/scaling.yaml) scale the speed of the gestures and the marker's commands:
 #   m(t) = rate_limited(clip(R(t) / reference_ratio, minimum, maximum))
 # so the needle slows down near the critical areas (the plan's targets) and regains its
-# speed far from them (a maximum above 1 lets it go faster; measured, that bought nothing).
+# speed far from them (at most the configured speed: a maximum above 1 is refused; measured
+# at 1.2, going faster bought nothing and lengthened the stops).
 
 # The switch: off keeps the configured speeds (the shipped recordings were made so);
 # adaptive scales them. The session option / CLI --command-scaling overrides it, and a

@@ -190,3 +190,24 @@ def test_the_rerun_recording_holds_the_multiplier(adaptive_session, tmp_path, ca
         assert f"/command_scaling/{name}" in entities, name
     lo, hi = _bounds()
     assert values and lo - 1e-9 <= min(values) and max(values) <= hi + 1e-9
+
+
+def test_an_unknown_mode_in_a_recordings_header_is_exit_2_naming_it(
+    adaptive_session, tmp_path, capsys
+):
+    path, _ = adaptive_session
+    lines = path.read_text().splitlines(keepends=True)
+    assert '"command_scaling":"adaptive"' in lines[0]
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text(lines[0].replace('"adaptive"', '"turbo"') + "".join(lines[1:]))
+    assert main(["replay", str(bad), "--headless"]) == 2
+    err = capsys.readouterr().err
+    assert str(bad) in err and "command_scaling" in err and "turbo" in err
+
+
+def test_a_scripted_synth_session_refuses_the_command_speed(tmp_path, capsys):
+    out = tmp_path / "s.jsonl"
+    args = ["synth", "hands", "--script", "all-commands", "--out", str(out)]
+    assert main([*args, "--command-scaling", "adaptive"]) == 2
+    assert "--command-scaling needs --target" in capsys.readouterr().err
+    assert not out.exists()

@@ -109,7 +109,7 @@ def test_the_same_motion_is_slower_near_the_target_than_far_from_it():
 def test_bad_yaml_is_one_error_naming_the_key(tmp_path):
     p = tmp_path / "cs.yaml"
     text = (
-        'mode: "off"\nreference_ratio: 0.3\ngesture: {minimum: 1.5, maximum: 1.2}\n'
+        'mode: "off"\nreference_ratio: 0.3\ngesture: {minimum: 1.5, maximum: 1.0}\n'
         "marker: {minimum: 0.5, maximum: 1.0}\nprecise_degree: {gesture: 0, marker: 1}\n"
     )
     p.write_text(text)
@@ -230,3 +230,12 @@ def test_fine_continuous_speed_scales():
     for _ in range(120):
         tw = mapper.update("y+", 1 / 60, speed_factor=0.5)
     assert tw.linear_m_s[1] == pytest.approx(0.5 * cfg.speed_m_s)
+
+
+def test_a_maximum_above_one_is_refused_naming_the_field(tmp_path):
+    # The multiplier only slows commands down: faster would lengthen the stop after a
+    # release (never scaled) with m squared.
+    p = tmp_path / "cs.yaml"
+    p.write_text('mode: "adaptive"\ngesture: {minimum: 0.3, maximum: 1.5, distance_scale: 5.0}\n')
+    with pytest.raises(ConfigError, match=r"gesture\.maximum.*at most 1"):
+        load_command_scaling_config(p)
