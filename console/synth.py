@@ -184,7 +184,7 @@ def run(args: argparse.Namespace) -> int:
             "moves": result["moves"],
         }
     else:
-        if getattr(args, "command_scaling", None) is not None:
+        if getattr(args, "command_scaling", None) == "adaptive":
             raise ConsoleError(
                 "--command-scaling needs --target: a scripted session holds each gesture "
                 "for a fixed time, whatever the robot does"

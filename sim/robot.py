@@ -13,8 +13,9 @@ One `NeedleHolder` owns a MuJoCo model and data. `step_to(t_s)` advances physics
 4. differential IK (`sim.ik.DlsIk`, feed-forward twist + pose-error feedback,
    home posture in the null space), then uniform joint-speed scaling, per-tick
    joint-acceleration limiting and position-limit braking, in that order;
-5. the joint velocities go to the integrated-velocity servos (see `sim.scene`),
-   which hold them until the next tick.
+5. the joint velocities go to the integrated-velocity servos (see `sim.scene`) as a
+   ramp over the tick, one value per physics step, with the joint torques that ramp
+   needs fed forward (see `NeedleHolder._apply`).
 """
 
 from __future__ import annotations
@@ -75,18 +76,22 @@ IDLE_JOINT_SPEED_RAD_S = 2e-3
 # After a stop, a new command starts once the joints are this slow [rad/s].
 RESYNC_JOINT_SPEED_RAD_S = 1e-2
 
-# Pieces in which both servos' command ramps over one control tick (see
-# `NeedleHolder._apply`). Peak joint acceleration over ddq_max at 50 Hz control, measured
-# at every physics step on a 0.5 m/s move and stop: plain steps 4.4 (and 47 for a halt),
-# 4 pieces 1.02, 5 pieces 0.91, 10 pieces 0.71 (with the 0.6 acceleration budget).
-SUBSTEPS = 10
-# A joint at its speed limit overshoots a commanded acceleration by up to 1.85x (random
-# twist sequences at 0.55 of ddq_max reached 1.015 ddq_max, every time with a joint at
-# 0.9 dq_max), against at most 1.6x below 0.75 dq_max. So above FAST_JOINT_SPEED of dq_max
-# the per-tick budget shrinks linearly, to FAST_ACCEL_SCALE of it at the speed limit. The
-# shipped gesture and marker sessions stay under 0.73 dq_max: they are unaffected.
-FAST_JOINT_SPEED = 0.75
-FAST_ACCEL_SCALE = 0.8
+# How the joints come to see the acceleration they are commanded (`NeedleHolder._apply`):
+# peak joint acceleration over ddq_max at every physics step, worst of 1000-example
+# hypothesis sweeps (several seeds, searching for the maximum) of random twist sequences up
+# to 0.5 m/s and 1 rad/s with stops, at the 0.55 budget:
+# - the servos' command stepped to the tick's value: 4.4 on one 0.5 m/s move (47 halting);
+# - ramped over the tick in 10 pieces of 2 ms (and the budget shrunk near the speed
+#   limit): 1.23. Each piece steps the velocity servo's command, a torque step kv du on its
+#   stiff loop, which the inertia couples into the other joints (joints 1 and 3 are nearly
+#   coaxial at small q2: the steps of joint 1 alone gave joint 3 +0.36);
+# - ramped one value per physics step (budget still shrunk): 0.97. The servos are
+#   independent per joint: the torque that one joint's acceleration takes reaches its
+#   neighbours through the inertia matrix as a disturbance they correct with a lag (joint
+#   2, at 0.55 of its own, saw 0.97 when the other joints turned round at a tick);
+# - ramped per physics step with the torque the ramp takes fed forward: 0.62 (10 000
+#   examples), the joints following the command within 0.07 ddq_max; the rest is the
+#   torque held over the tick while the joint speeds change.
 
 
 @dataclass(frozen=True)
@@ -99,10 +104,10 @@ class RobotConfig:
             of physics steps.
         joint_speed_fraction: joints are scaled to at most this fraction of dq_max.
         joint_accel_fraction: per-tick joint velocity change at most this fraction
-            of ddq_max * tick. The servos overshoot a commanded acceleration by up to
-            1.7x (measured at every physics step: a 0.5 m/s, 1 rad/s twist reversing its
-            turn at 0.9 dq_max reached 1.03 ddq_max with 0.6), so 0.55: 0.91 there, at
-            most 0.86 over random twist sequences.
+            of ddq_max * tick. The joints see what they are commanded (the torque the
+            command needs is fed forward, see `NeedleHolder._apply`; measured at every
+            physics step: at most 0.62 ddq_max with 0.55). 0.55 keeps the Cartesian
+            acceleration defaults below reachable.
         joint_limit_margin_rad: joints brake to stay this far inside [q_min, q_max].
         cart_lin_vel_max_m_s / cart_ang_vel_max_rad_s: twist clamp.
         cart_lin_acc_max_m_s2 / cart_ang_acc_max_rad_s2: twist change clamp.
@@ -231,11 +236,10 @@ class NeedleHolder:
         c = self.config
         self._k = c.steps_per_tick
         self._tick_dt_s = self._k * c.physics_dt_s
-        # The position servo's command is ramped over each tick in SUBSTEPS pieces.
-        n_sub = min(SUBSTEPS, self._k)
-        self._sub_len = -(-self._k // n_sub)  # physics steps per piece (ceil)
-        pieces = -(-self._k // self._sub_len)
-        self._sub_frac = np.arange(1, pieces + 1) / pieces
+        # The servos' command ramps over each tick, one value per physics step (see `_apply`).
+        self._ramp_frac = np.arange(1, self._k + 1) / self._k  # (k,)
+        self._ramp_mean = float(self._ramp_frac.mean())
+        self._tau_ff = np.zeros(N_JOINTS)
         self._site = self.model.site(TIP_SITE).id
         # Activations of the position servos (their integrated targets), joint order.
         self._pos_act = np.array(
@@ -249,17 +253,24 @@ class NeedleHolder:
         )
         self._inv_dq_max = 1.0 / DQ_MAX_RAD_S
         self._inv_dq_lim = 1.0 / (c.joint_speed_fraction * DQ_MAX_RAD_S)
-        self._inv_ddq_tick = 1.0 / (c.joint_accel_fraction * DDQ_MAX_RAD_S2 * self._tick_dt_s)
-        # Position-limit braking plans with less than the tick acceleration budget, since
-        # it is applied after the per-tick acceleration limit (measured: 1.02 ddq_max with
-        # the full budget when joint 4 brakes at full stretch).
-        self._two_ddq_brake = 2.0 * 0.5 * c.joint_accel_fraction * DDQ_MAX_RAD_S2
+        self._dv_tick = c.joint_accel_fraction * DDQ_MAX_RAD_S2 * self._tick_dt_s  # (7,)
+        self._inv_ddq_tick = 1.0 / self._dv_tick
         self._inv_tick_dt = 1.0 / self._tick_dt_s
-        self._inv_fast_span = 1.0 / max(c.joint_speed_fraction - FAST_JOINT_SPEED, 1e-6)
         self._lin_dv_tick = c.cart_lin_acc_max_m_s2 * self._tick_dt_s
         self._ang_dv_tick = c.cart_ang_acc_max_rad_s2 * self._tick_dt_s
         self._q_lo = Q_MIN_RAD + c.joint_limit_margin_rad
         self._q_hi = Q_MAX_RAD - c.joint_limit_margin_rad
+        # Position-limit braking (`_within_position_limits`) plans its stops at half the
+        # acceleration budget: the plan is continuous, the ticks are not, and the slack
+        # keeps it within the budget. Both limits at once: row 0 the upper one, row 1 the
+        # lower one, distances and speeds signed toward each.
+        a_brake = 0.5 * c.joint_accel_fraction * DDQ_MAX_RAD_S2  # (7,)
+        self._brake_c = a_brake * self._tick_dt_s * self._ramp_mean
+        self._brake_c2 = self._brake_c * self._brake_c
+        self._brake_two_a = 2.0 * a_brake
+        self._brake_ahead_s = self._tick_dt_s * (1.0 - self._ramp_mean)
+        self._toward_limit = np.array([[1.0], [-1.0]])
+        self._limits_toward = np.stack([self._q_hi, -self._q_lo])  # (2, 7)
         self._reach_m = FLANGE_REACH_FROM_SHOULDER_M - c.reach_margin_m
         self.reset()
 
@@ -291,7 +302,7 @@ class NeedleHolder:
         self._v_applied = np.zeros(6)
         self._dq_cmd = np.zeros(N_JOINTS)
         self._u_from = np.zeros(N_JOINTS)
-        self._ctrl_rows = np.zeros((len(self._sub_frac), 2 * N_JOINTS))
+        self._ctrl_rows = np.zeros((self._k, 2 * N_JOINTS))
         self._status = RobotStatus.OK
         self._message = ""
         self._stopped_twist: TipTwist | None = None
@@ -378,27 +389,23 @@ class NeedleHolder:
         (see `_brake_tick`)."""
         self._idle = False
         self._v_applied[:] = 0.0
-        u_now = self.data.ctrl[0::2].copy()
-        pieces = len(self._sub_frac)
+        u_now = self.data.ctrl[0::2].copy()  # the command of the last physics step
         phase = self._steps % self._k
-        current = phase // self._sub_len  # the piece of this tick now running
-        boundaries_left = pieces - 1 - current
         self._u_from = u_now
-        if phase == 0 or boundaries_left <= 0:
-            # at (or in the last piece before) a tick boundary: the coming tick brakes
+        if phase == 0:
+            # at a tick boundary: the coming tick brakes
             self._dq_cmd = u_now
             self._ctrl_rows[:] = np.repeat(u_now, 2)
             self.data.ctrl[:] = self._ctrl_rows[0]
             return
-        # brake over the boundaries left, with the budget of that part of a tick
-        over = float((np.abs(u_now) * self._inv_ddq_tick).max()) * pieces / boundaries_left
+        # brake over the physics steps left in this tick, with the budget of that part of it
+        left = self._k - phase
+        over = float((np.abs(u_now) * self._inv_ddq_tick).max()) * self._k / left
         target = u_now * max(0.0, 1.0 - 1.0 / over) if over > 0.0 else u_now
-        frac = np.arange(1, boundaries_left + 1) / boundaries_left
-        self._ctrl_rows[current + 1 :] = np.repeat(
-            u_now + (target - u_now) * frac[:, None], 2, axis=1
-        )
-        self._ctrl_rows[: current + 1] = np.repeat(u_now, 2)
+        frac = np.arange(1, left + 1) / left
+        self._ctrl_rows[phase:] = np.repeat(u_now + (target - u_now) * frac[:, None], 2, axis=1)
         self._dq_cmd = target
+        self._feed_forward((target - u_now) / (left * self.config.physics_dt_s))
 
     def _brake_tick(self) -> None:
         """Bring the joints to rest at the joint deceleration limits, along the current
@@ -419,44 +426,66 @@ class NeedleHolder:
         )
 
     def _settle_to_rest(self) -> None:
-        """Ramp the command to zero over this tick; once it is zero and the joints are
-        still, hold on the servos alone (see `step_to`): the command is exactly zero then,
-        so nothing creeps while no tick runs."""
-        if self._dq_cmd.any():
-            self._apply(np.zeros(N_JOINTS))
+        """Ramp the command to zero over this tick, then hold it there (a held command is
+        a ramp from zero to zero: the last ramp is not run again); once the joints are
+        still too, hold on the servos alone (see `step_to`): the command is exactly zero
+        then, so nothing creeps while no tick runs."""
+        ramping = bool(self._dq_cmd.any())
+        self._apply(np.zeros(N_JOINTS))
+        if ramping:
             return
         if (
             float(np.abs(self.data.qvel).max()) < IDLE_JOINT_SPEED_RAD_S
             and not self._resync_pending
         ):
             self._idle = True
-            self._u_from = self._dq_cmd
-            self._ctrl_rows[:] = 0.0
-            self.data.ctrl[:] = 0.0
+            self.data.qfrc_applied[:] = 0.0
 
     def _within_position_limits(self, dq: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-        """Brake joints near a position limit so the servo target stays inside the margins."""
-        target = self.data.act[self._pos_act]
-        room_hi = np.maximum(self._q_hi - target, 0.0)
-        room_lo = np.maximum(target - self._q_lo, 0.0)
-        dq_hi = np.minimum(np.sqrt(self._two_ddq_brake * room_hi), room_hi * self._inv_tick_dt)
-        dq_lo = -np.minimum(np.sqrt(self._two_ddq_brake * room_lo), room_lo * self._inv_tick_dt)
-        return np.clip(dq, dq_lo, dq_hi)
+        """Brake joints near a position limit so the servo target stays inside the margins.
+
+        The speed toward a limit at the end of this tick is at most the one from which a
+        stop at half the acceleration budget fits in the room left once this tick's ramp
+        (from the present command to `dq`) has run, but never less than the budget allows
+        from the present command: a `dq` within the budget stays so.
+        """
+        u0 = self._dq_cmd  # this tick's ramp starts here
+        # Along this tick's ramp the servo target moves by ahead_s * u0 + c / a * dq; a stop
+        # from dq at a takes dq ** 2 / (2 a): the largest dq that fits solves a quadratic.
+        toward = self._toward_limit * u0  # (2, 7)
+        ahead = self._toward_limit * (self.data.act[self._pos_act] + self._brake_ahead_s * u0)
+        room = np.maximum(self._limits_toward - ahead, 0.0)
+        v_max = np.sqrt(self._brake_c2 + self._brake_two_a * room) - self._brake_c
+        v_max = np.maximum(v_max, toward - self._dv_tick)
+        return np.minimum(np.maximum(dq, -v_max[1]), v_max[0])
+
+    def _feed_forward(self, ddq_rad_s2: npt.NDArray[np.float64]) -> None:
+        """Hold, until the next call, the joint torques that accelerating the joints at
+        `ddq_rad_s2` (7,) takes from the present state: M(q) ddq plus the Coriolis and
+        centrifugal torques (gravity is compensated in the model, see `sim.scene`)."""
+        d = self.data
+        mujoco.mj_mulM(self.model, d, self._tau_ff, ddq_rad_s2)
+        d.qfrc_applied[:] = self._tau_ff + d.qfrc_bias - d.qfrc_gravcomp
 
     def _apply(self, dq: npt.NDArray[np.float64]) -> None:
         """Command joint velocities `dq` for the coming tick.
 
         Both servos (position and velocity, see `sim.scene`) get a command that ramps from
-        the previous tick's value to `dq` over the tick in `SUBSTEPS` pieces (see
-        `step_to`): a step in the commanded velocity would ask the joints for several times
-        ddq_max during one physics step (measured: 5x at 50 Hz).
+        the previous tick's value to `dq`, one value per physics step (see `step_to`), and
+        the torque that the ramp's constant acceleration takes is fed forward for the tick
+        (`_feed_forward`), so the joints see the acceleration commanded rather than the
+        servos' response to it. The servos are independent per joint: without the feed
+        forward the torque one joint's acceleration needs reaches its neighbours through
+        the inertia as a disturbance, and a step in the velocity servo's command is a
+        torque step on its stiff loop (measured: see above `RobotConfig`).
         """
         self._u_from = self._dq_cmd  # where the previous tick's ramp ended
         self._dq_cmd = dq
-        ramp = self._u_from + (dq - self._u_from) * self._sub_frac[:, None]  # (pieces, 7)
+        ramp = self._u_from + (dq - self._u_from) * self._ramp_frac[:, None]  # (k, 7)
         # actuators interleave per joint: joint1_pos, joint1_vel, joint2_pos, ...
         self._ctrl_rows = np.repeat(ramp, 2, axis=1)
         self.data.ctrl[:] = self._ctrl_rows[0]
+        self._feed_forward((dq - self._u_from) * self._inv_tick_dt)
 
     # -- stepping -----------------------------------------------------------------
 
@@ -475,6 +504,7 @@ class NeedleHolder:
         if target < self._steps:
             raise SimError(f"step_to({t_s}) is before the current time {self.t_s}")
         m, d, k = self.model, self.data, self._k
+        step, ctrl, rows = mujoco.mj_step, d.ctrl, self._ctrl_rows
         while self._steps < target:
             if self._idle:
                 # At rest and asked to hold: the servos hold the joints, so the physics
@@ -491,16 +521,14 @@ class NeedleHolder:
                 self._control_tick()
                 mujoco.mj_step2(m, d)
                 self._steps += 1
+                rows = self._ctrl_rows  # the tick may have replaced the ramp
                 continue
-            piece = self._sub_len
-            end = min((phase // piece + 1) * piece, k)
-            n = min(end - phase, target - self._steps)
-            mujoco.mj_step(m, d, nstep=n)
-            self._steps += n
-            phase += n
-            if phase == end and phase < k:
-                # next piece of the position servo's ramp toward this tick's command
-                d.ctrl[:] = self._ctrl_rows[phase // piece]
+            # the rest of the tick (or up to the target), each step at its value of the ramp
+            end = min(k, phase + target - self._steps)
+            for i in range(phase, end):
+                ctrl[:] = rows[i]
+                step(m, d)
+            self._steps += end - phase
 
     def _tip_pose(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         d = self.data
@@ -617,14 +645,6 @@ class NeedleHolder:
             va /= over
         delta = dq - self._dq_cmd
         over = float((np.abs(delta) * self._inv_ddq_tick).max())
-        # A joint near its speed limit overshoots a commanded acceleration more: above
-        # FAST_JOINT_SPEED of dq_max the budget shrinks, to FAST_ACCEL_SCALE of it at the
-        # speed limit (see there).
-        fast = (float((np.abs(self._dq_cmd) * self._inv_dq_max).max()) - FAST_JOINT_SPEED) * (
-            self._inv_fast_span
-        )
-        if fast > 0.0:
-            over /= 1.0 - (1.0 - FAST_ACCEL_SCALE) * min(fast, 1.0)
         if over > 1.0:
             dq = self._dq_cmd + delta / over
             va = va_prev + (va - va_prev) / over

@@ -132,7 +132,8 @@ def _actuators_xml() -> str:
             f'actrange="{rng}" ctrlrange="{cr}"/>'
         )
         # ...plus velocity feed-forward/damping, so a constant velocity is tracked without
-        # lag. The controller ramps both commands over each tick (sim.robot.SUBSTEPS).
+        # lag. The controller ramps both commands over each tick, one value a physics step,
+        # and adds the torque the ramp needs (sim.robot.NeedleHolder._apply).
         kv = _f(SERVO_KV_NMS_RAD[i])
         out.append(f'<velocity name="{j}_vel" joint="{j}" kv="{kv}" ctrlrange="{cr}"/>')
     return "\n".join(out)

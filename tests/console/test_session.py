@@ -82,7 +82,8 @@ def test_bad_lines_are_rejected_and_a_moving_robot_stops(all_commands_session, t
             speeds.append(float(np.linalg.norm(session.robot_state().tip_vel_base_m_s)))
         if len(speeds) == 20:
             break
-    assert all(b <= a + 1e-3 for a, b in zip(speeds[2:], speeds[3:], strict=False))
+    # (at most a 2 mm/s wobble between frames while it brakes from ~0.1 m/s)
+    assert all(b <= a + 2e-3 for a, b in zip(speeds[2:], speeds[3:], strict=False))
     assert speeds[-1] < 0.5 * max(speeds)
 
 

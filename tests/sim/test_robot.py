@@ -268,3 +268,50 @@ def test_emergency_stop_keeps_the_acceleration_limits() -> None:
     _step_and_watch(r, 1.0, worst)
     assert worst["accel"] <= 1.0, worst
     assert float(np.linalg.norm(r.state().tip_vel_base_m_s)) < 1e-3
+
+
+# Twist sequences (as drawn from `twists`, speed fractions clamped to 1) that sweeps of the
+# property test above found to be the hardest on the joint accelerations. With the servos'
+# command ramped in 2 ms pieces and no torque fed forward, the first reached 1.23 ddq_max
+# (joint 3, through joint 1, nearly coaxial at small q2) and the second 1.11 (joint 2, its
+# neighbours turning round at a tick; still 0.97 with the command ramped every physics
+# step). The third starts joint 2 inside its position-limit braking zone, which once asked
+# for 1.24x the acceleration budget.
+ACCEL_WORST_CASES = {
+    "coupled_joints_1_3": [
+        ((0.456, 0.796, 0.0), (-0.191, 0.0, -0.126), "base", 1.0, 0.532),
+        ((0.209, -1.0, 0.594), (-0.43, 0.745, -1.0), "base", 0.902, 0.733),
+        ((-0.544, 0.796, 0.0), (-0.191, -1.0, 0.874), "base", 1.0, 0.532),
+        ((0.0, -0.41, -0.0667), (0.995, 0.0, 0.0), "base", 1.0, 0.0822),
+    ],
+    "coupled_joint_2": [
+        ((-0.319, -0.348, 0.856), (-0.737, 0.0, 0.055), "base", 0.196, 0.737),
+        ((0.0, -0.0306, 0.934), (0.0, -0.479, 0.0), "base", 0.701, 0.985),
+        ((0.0, -0.257, 0.315), (0.0, 0.0, 0.483), "tool", 1.0, 0.698),
+        ((0.0208, 0.352, 0.254), (1.0, 0.682, -1.0), "base", 1.0, 0.698),
+    ],
+    "position_limit_braking": [
+        ((-0.43, 0.0753, 0.0), (0.808, 0.0, 0.711), "base", 0.772, 0.803),
+        ((-0.43, -0.925, 0.0), (0.808, 0.0, 0.0), "base", 0.772, 0.803),
+        ((-0.43, -0.925, 0.0), (0.808, -1.0, -0.289), "base", 0.772, 0.803),
+    ],
+}
+
+
+@pytest.mark.parametrize("seq", ACCEL_WORST_CASES.values(), ids=list(ACCEL_WORST_CASES))
+def test_hardest_found_twist_sequences_keep_the_acceleration_limit(seq) -> None:
+    r = NeedleHolder()
+    worst = {"speed": 0.0, "accel": 0.0, "outside": 0}
+    for lin, ang, frame, frac, hold_s in seq:
+        lin = np.array(lin) / np.linalg.norm(lin) * frac * 0.5
+        ang = np.array(ang) / np.linalg.norm(ang) * frac * 1.0
+        r.command(TipTwist(tuple(lin), tuple(ang), frame))
+        _step_and_watch(r, r.t_s + hold_s, worst)
+    r.command(HOLD)
+    _step_and_watch(r, r.t_s + 0.4, worst)
+    assert worst["accel"] <= 0.95, worst  # the limit, with a margin
+    # The joints see the acceleration commanded (the budget at most), give or take the
+    # torque fed forward being held over a tick (measured: 0.57 with 0.55).
+    assert worst["accel"] <= 1.2 * r.config.joint_accel_fraction, worst
+    assert worst["speed"] <= 1.0
+    assert worst["outside"] == 0
