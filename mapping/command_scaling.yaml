@@ -9,9 +9,10 @@
 # The switch: off keeps the configured speeds (the shipped recordings were made so);
 # adaptive scales them. The session option / CLI --command-scaling overrides it, and a
 # recording made with it on says so in its header. Off by default, by measurement
-# (contactless bench commands --trials 5, 20 pairs per kind): gestures alone take 22 %
-# longer with 26 % more commands for the same tip error; the two stages end as precisely
-# (0.24 mm) in 3 % more time (n.s.), 28 % slower within 10 mm of the target (p 0.02).
+# (contactless bench commands --trials 5, 20 pairs per kind): gestures alone take 9 %
+# longer with 11 % more commands for a tip error of 2.0 -> 1.7 mm (n.s.); in two stages
+# the time is the same but the marker needs 67 % more commands and ends at 0.45 mm
+# instead of 0.24 mm (n.s.).
 mode: "off"  # quoted: YAML reads a bare off as false
 
 # R_ref: the R(t) at which a command keeps its configured speed. Measured on the
@@ -31,8 +32,8 @@ reference_ratio: 0.3
 # at most 1.0: never faster than the paper's 0.5 m/s, so a stop after a release never
 # takes more than its 83 mm (README). Distance scale 5: gestures move 20 times as fast
 # as a master tool, so "near" starts about 40 mm from a target.
-# Measured (contactless bench commands --kind hands --trials 5, 20 pairs, seed 0; the
-# change against off): maximum 1.2 (0.6 m/s, 120 mm stops): time +22 %, path +8.6 %,
+# Measured with scaling.yaml's earlier FBN tables (bench commands --kind hands --trials 5,
+# 20 pairs, seed 0; the change against off): maximum 1.2 (0.6 m/s, 120 mm stops): time +22 %, path +8.6 %,
 # joints up to 0.77 of their limits (0.72 off); maximum 1.0: time +22 %, path +0.4 %,
 # joints 0.71: going faster far away bought nothing. Distance scale 1: time +15 %,
 # peak speed within 10 mm of the target +10 % (p 0.2); scale 5: +22 %, -13 % (p 0.15);
