@@ -33,7 +33,8 @@ reference_ratio: 0.3
 # takes more than its 83 mm (README). Distance scale 5: gestures move 20 times as fast
 # as a master tool, so "near" starts about 40 mm from a target.
 # Measured with scaling.yaml's earlier FBN tables (bench commands --kind hands --trials 5,
-# 20 pairs, seed 0; the change against off): maximum 1.2 (0.6 m/s, 120 mm stops): time +22 %, path +8.6 %,
+# 20 pairs, seed 0; the change against off): maximum 1.2 (0.6 m/s, 120 mm stops): time
+# +22 %, path +8.6 %,
 # joints up to 0.77 of their limits (0.72 off); maximum 1.0: time +22 %, path +0.4 %,
 # joints 0.71: going faster far away bought nothing. Distance scale 1: time +15 %,
 # peak speed within 10 mm of the target +10 % (p 0.2); scale 5: +22 %, -13 % (p 0.15);
