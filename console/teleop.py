@@ -23,6 +23,8 @@ from sim.instrument import KinematicInstrument
 from sim.robot import NeedleHolder
 from sim.task import HANDOVER, TaskStep, TransferTask
 
+# The arm the operator moves is judged from its master's speed over about this long [s].
+OPERATED_TAU_S = 0.2
 # A gripper below this opening [rad] is closed on the ring.
 GRIPPER_CLOSED_BELOW_RAD = 0.45
 
@@ -155,6 +157,9 @@ class Teleoperation:
         self._t_prev: float | None = None
         self._right_prev = robot.tip_pos_base_m
         self.last_frame: MasterFrame | None = None
+        self._operated_arm = "right"
+        self._master_speed = {"right": 0.0, "left": 0.0}
+        self._master_prev: dict[str, npt.NDArray[np.float64] | None] = {}
 
     @property
     def ratio(self) -> float:
@@ -182,13 +187,18 @@ class Teleoperation:
             self.stats.clutch_count += 1
         self._clutch = frame.clutch
         engaged = frame.operator_present and not frame.clutch
+        # R(t) is the ratio of the tool being operated (the one whose master moves); the
+        # other one, held still meanwhile, keeps at most the idle ratio.
+        idle_ratio = self.state.idle_ratio
+        active = self._operated(frame, dt)
         for side in ("right", "left"):
             arm = frame.arm(side)
+            r = ratio if idle_ratio is None or side == active else min(ratio, idle_ratio)
             self.arms[side].update(
                 None if arm is None else arm.position_m,
                 None if arm is None else arm.orientation_wxyz,
                 engaged and arm is not None,
-                ratio,
+                r,
                 self.R_bm,
                 self.config.follow_orientation,
             )
@@ -210,6 +220,27 @@ class Teleoperation:
         }
         self.monitor.update(t_s, tips, grippers)
         self.last_frame = frame
+
+    def _operated(self, frame: MasterFrame, dt_s: float) -> str:
+        """The arm the operator moves: the faster of the two masters over the last
+        ~0.2 s (the other must be twice as fast to take over; tremor is ~10 mm/s, a
+        reach 100 mm/s and more)."""
+        if dt_s > 0:
+            a = min(1.0, dt_s / OPERATED_TAU_S)
+            for side in ("right", "left"):
+                arm = frame.arm(side)
+                prev = self._master_prev.get(side)
+                speed = 0.0
+                if arm is not None and prev is not None:
+                    speed = float(np.linalg.norm(arm.position_m - prev)) / dt_s
+                self._master_speed[side] += a * (speed - self._master_speed[side])
+        for side in ("right", "left"):
+            arm = frame.arm(side)
+            self._master_prev[side] = None if arm is None else arm.position_m
+        other = "left" if self._operated_arm == "right" else "right"
+        if self._master_speed[other] > 2.0 * self._master_speed[self._operated_arm] + 1e-3:
+            self._operated_arm = other
+        return self._operated_arm
 
     def hold(self) -> None:
         """A sample that could not be used: both slaves hold, and re-anchor on the next."""

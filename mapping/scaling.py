@@ -1155,6 +1155,10 @@ class RatioConfig:
         time_constant_s: τ of the first-order low-pass toward the bounded eq. 11 [s]
             (0: none, the rate limit alone).
         rate_limit_per_s: the most R may change per second [1/s].
+        idle_tool: the ratio of the tool not being operated is at most this (R(t) is the
+            situation of the tool the operator moves; the other one, held still, keeps
+            the most precise scale so its resting hand's tremor moves it least).
+            `maximum`: one ratio for both tools, as the paper.
     """
 
     minimum: float = 0.1
@@ -1162,6 +1166,7 @@ class RatioConfig:
     initial: float = 0.2
     time_constant_s: float = 0.15
     rate_limit_per_s: float = 1.5
+    idle_tool: float = 0.1
 
     def __post_init__(self) -> None:
         _check_finite(self.minimum, "ratio.minimum", positive=True)
@@ -1179,6 +1184,12 @@ class RatioConfig:
             )
         _check_finite(self.time_constant_s, "ratio.time_constant_s", low=0.0)
         _check_finite(self.rate_limit_per_s, "ratio.rate_limit_per_s", positive=True)
+        _check_finite(self.idle_tool, "ratio.idle_tool")
+        if not self.minimum <= self.idle_tool <= self.maximum:
+            raise ConfigError(
+                f"expected a number in [{self.minimum:g}, {self.maximum:g}], got {self.idle_tool}",
+                field="ratio.idle_tool",
+            )
 
 
 class RatioSmoother:
@@ -1433,6 +1444,8 @@ class ScalingState:
         smoothness: S of the last segment; None likewise.
         adaptive: False for `FixedScaler`, whose factors are neutral (α = P(α) = 0,
             β_r = 0, γ = 1, β_b = R) so eq. 11 still reads R.
+        idle_ratio: the ratio of the tool not being operated is at most this (None:
+            `ratio` for both, as the fixed scaler).
     """
 
     t_s: float
@@ -1449,6 +1462,7 @@ class ScalingState:
     gracefulness: float | None = None
     smoothness: float | None = None
     adaptive: bool = True
+    idle_ratio: float | None = None
 
 
 class Scaler(Protocol):
@@ -1589,6 +1603,7 @@ class AdaptiveScaler:
             gamma_m=gamma_m,
             gracefulness=self._gracefulness,
             smoothness=self._smoothness,
+            idle_ratio=c.ratio.idle_tool,
         )
 
     def _add_sample(self, t_s: float, p: tuple[float, float, float]) -> None:

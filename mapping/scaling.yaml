@@ -154,3 +154,12 @@ ratio:
   # to rise from the peg's 0.1 (30 % fewer clutches instead of 51 %).
   time_constant_s: 0.15
   rate_limit_per_s: 1.5
+  # R(t) is the situation of the tool being operated (the one whose path the real-time
+  # skill follows); the other tool, held still meanwhile at a peg or at the hand-over,
+  # moves at most at this ratio, so the resting hand's tremor and drift move it least
+  # (beyond the paper, which does not say; set it to `maximum` for one ratio for both).
+  # Measured (bench scaling, 8 operators, seed 0): with one ratio for both the idle
+  # Franka, waiting at the hand-over through the left arm's three transports at 0.6,
+  # picked up 40-50 % more path from the tremor than with the fixed 0.2, which made the
+  # whole slave path 4.6 % longer; held at 0.1 it is 1.7 % shorter than fixed.
+  idle_tool: 0.1

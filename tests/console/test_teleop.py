@@ -193,3 +193,37 @@ def test_bench_scaling_runs_end_to_end_with_its_plot(tmp_path, capsys):
     assert t["trials"] == 1 and t["completed"] == {"fixed": 1, "adaptive": 1}
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["bench", "scaling", "--trials", "0"]) == 2
+
+
+def test_the_tool_not_being_operated_keeps_the_idle_ratio():
+    # The right master reaches briskly while the left one trembles in place: the right
+    # slave follows at R(t), the left one at most at the idle ratio.
+    session = Session(SessionConfig(scaling="adaptive"), streams=("master",))
+    teleop = session.teleop
+    assert teleop is not None
+    right = np.array([0.0, -0.15, 0.0])
+    left0 = np.array([0.0, 0.15, 0.0])
+    ratios, left_targets, left_masters = [], [], []
+    for i in range(150):
+        right = right + np.array([0.1, 0.0, 0.0]) * 0.01
+        left = left0 + 2e-4 * np.sin(2 * np.pi * 10 * i * 0.01) * np.array([1.0, 1.0, 0.0])
+        f = MasterFrame(
+            i,
+            i * 10_000,
+            MasterArm(left, IDENTITY, 0.8),
+            MasterArm(right, IDENTITY, 0.8),
+            False,
+            True,
+        )
+        session.process(f)
+        ratios.append(teleop.ratio)
+        left_targets.append(teleop.arms["left"].target_m.copy())
+        left_masters.append(left)
+    idle = teleop.state.idle_ratio
+    assert idle == pytest.approx(0.1)
+    assert max(ratios[50:]) > 2 * idle  # the operated tool's ratio rose well above it
+    steps = np.diff(np.array(left_targets), axis=0)[1:]
+    master_steps = np.diff(np.array(left_masters), axis=0)[1:]
+    assert np.all(
+        np.linalg.norm(steps, axis=1) <= idle * np.linalg.norm(master_steps, axis=1) + 1e-12
+    )

@@ -648,3 +648,9 @@ def test_a_held_ratio_stays_while_time_goes_on_and_the_release_does_not_step():
     after = sc.update(3.0, near).ratio
     rate = sc.config.ratio.rate_limit_per_s
     assert after < r and r - after <= rate * 0.01 + 1e-12
+
+
+def test_the_idle_tools_ratio_must_lie_within_the_bounds():
+    assert RatioConfig().idle_tool == 0.1
+    with pytest.raises(ConfigError, match="idle_tool"):
+        RatioConfig(idle_tool=0.7)
