@@ -158,8 +158,9 @@ ratio:
   # skill follows); the other tool, held still meanwhile at a peg or at the hand-over,
   # moves at most at this ratio, so the resting hand's tremor and drift move it least
   # (beyond the paper, which does not say; set it to `maximum` for one ratio for both).
-  # Measured (bench scaling, 8 operators, seed 0): with one ratio for both the idle
+  # Measured (bench scaling, 20 operators, seed 0): with one ratio for both the idle
   # Franka, waiting at the hand-over through the left arm's three transports at 0.6,
   # picked up 40-50 % more path from the tremor than with the fixed 0.2, which made the
-  # whole slave path 4.6 % longer; held at 0.1 it is 1.7 % shorter than fixed.
+  # whole slave path 4.6 % longer than fixed (the active arms' paths were within 1 %);
+  # held at 0.1 it is 1.8 % shorter (seeds 0 and 1).
   idle_tool: 0.1
