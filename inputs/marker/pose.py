@@ -264,10 +264,15 @@ class PoseTracker:
             self._ref.pop(marker_id, None)
             self._pending.pop(marker_id, None)
 
-    def reference(self, marker_id: int) -> PoseSolution | None:
-        """The last accepted pose of `marker_id`, if any."""
+    def reference(self, marker_id: int, timestamp_us: int | None = None) -> PoseSolution | None:
+        """The last accepted pose of `marker_id`, if any (None if it is older than
+        `max_age_us` at `timestamp_us`, when given: the next update drops it)."""
         ref = self._ref.get(marker_id)
-        return None if ref is None else ref[0]
+        if ref is None:
+            return None
+        if timestamp_us is not None and timestamp_us - ref[1] > self.max_age_us:
+            return None
+        return ref[0]
 
     def _ratio(self, best: PoseSolution, alt: PoseSolution) -> float:
         b, a = best.reprojection_error_px, alt.reprojection_error_px

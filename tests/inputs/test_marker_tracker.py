@@ -105,11 +105,13 @@ _errors = st.floats(0.01, 2.0)
 @given(st.lists(st.tuples(_angles, _angles, _errors, _errors, st.booleans()), max_size=25))
 def test_an_unambiguous_pose_never_jumps_from_the_reference(steps):
     """The law a decoder relies on: a non-ambiguous pose is within `flip_deg` of the
-    reference held before it (so a flip can never look like a motion), and becomes it."""
+    reference held before it (so a flip can never look like a motion), and becomes it;
+    a reference not refreshed for `max_age_us` is forgotten, and the next pose starts
+    afresh."""
     tr = PoseTracker()
     for i, (a_deg, b_deg, ea, eb, about_x) in enumerate(steps):
         axis = (1.0, 0.0, 0.0) if about_x else (0.0, 1.0, 0.0)
-        ref = tr.reference(7)
+        ref = tr.reference(7, i * FRAME_US)
         t = tr.update(7, sol(a_deg, ea, axis), sol(b_deg, eb), i * FRAME_US)
         if not t.ambiguous:
             if ref is not None:
@@ -180,3 +182,15 @@ def test_tracker_keeps_continuity_where_the_lower_error_solution_flips():
     assert naive_jump > 25.0
     assert tracked_jump < 25.0  # measured 15.4; flip_deg is 30
     assert tracked_err < 16.0  # measured 10.7
+
+
+def test_a_reference_not_refreshed_for_its_max_age_is_forgotten():
+    # (found by the law above) The marker seen tilted 40 deg about x, then frames that
+    # keep flipping between two other poses (never re-acquired): after max_age the old
+    # reference is dropped and the next pose is taken afresh, however far from it.
+    tr = PoseTracker()
+    tr.update(7, sol(40.0, 1.0, (1.0, 0.0, 0.0)), sol(0.0, 2.0), 0)
+    t_us = tr.max_age_us + FRAME_US
+    assert tr.reference(7) is not None and tr.reference(7, t_us) is None
+    t = tr.update(7, sol(0.0, 1.0), sol(0.0, 1.0), t_us)
+    assert not t.ambiguous and tr.reference(7, t_us) is t.chosen
