@@ -35,6 +35,7 @@ import numpy as np
 from console.errors import ConsoleError
 from console.marker_operator import MarkerOperatorConfig
 from console.operator import OperatorConfig
+from console.paired import change_pct, mean_sd, wilcoxon_p
 from console.session import Session, SessionConfig
 from console.synth import closed_loop
 from console.synth_two_stage import CameraSynthConfig, two_stage
@@ -158,18 +159,6 @@ def run_trials(
     return out
 
 
-def _wilcoxon(a: list[float], b: list[float]) -> float | None:
-    from scipy.stats import wilcoxon
-
-    d = np.asarray(b, dtype=float) - np.asarray(a, dtype=float)
-    if len(d) < 2 or not np.any(d != 0):
-        return None
-    try:
-        return float(wilcoxon(a, b, zero_method="wilcox").pvalue)
-    except ValueError:
-        return None
-
-
 def compare(runs: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
     """Per metric: mean and sd per mode, the relative change and the paired test."""
     table: dict[str, Any] = {m: {} for m in MODES}
@@ -178,16 +167,10 @@ def compare(runs: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
     for metric in METRICS:
         values = {m: [float(r[metric]) for r in runs[m]] for m in MODES}
         for m in MODES:
-            v = values[m]
-            table[m][metric] = {
-                "mean": round(float(np.mean(v)), 4) if v else None,
-                "sd": round(float(np.std(v, ddof=1)), 4) if len(v) > 1 else 0.0,
-            }
+            table[m][metric] = mean_sd(values[m])
         a, b = table["off"][metric]["mean"], table["adaptive"][metric]["mean"]
-        table["change_pct"][metric] = (
-            round(100.0 * (b - a) / a, 2) if a not in (None, 0.0) and b is not None else None
-        )
-        table["p_value"][metric] = _wilcoxon(values["off"], values["adaptive"])
+        table["change_pct"][metric] = change_pct(a, b)
+        table["p_value"][metric] = wilcoxon_p(values["off"], values["adaptive"])
     table["runs"] = len(runs["off"])
     table["robot_ok"] = {m: sum(r["robot_status"] == "ok" for r in runs[m]) for m in MODES}
     factors = [r["speed_factor"] for r in runs["adaptive"] if r.get("speed_factor")]

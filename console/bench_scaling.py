@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from console.errors import ConsoleError
+from console.paired import change_pct, mean_sd, wilcoxon_p
 from console.session import SessionConfig
 from console.synth_master import run_trial
 from mapping.scaling import (
@@ -100,18 +101,6 @@ def run_trials(trials: int, seed: int, fixed_ratio: float = 0.2) -> dict[str, li
     return {"fixed": fixed, "adaptive": adaptive}
 
 
-def _wilcoxon(a: list[float], b: list[float]) -> float | None:
-    from scipy.stats import wilcoxon
-
-    d = np.asarray(b, dtype=float) - np.asarray(a, dtype=float)
-    if len(d) < 2 or not np.any(d != 0):
-        return None
-    try:
-        return float(wilcoxon(a, b, zero_method="wilcox").pvalue)
-    except ValueError:
-        return None
-
-
 def compare(results: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
     """Mean and sd per mode and metric, the relative change, the paired test."""
     out: dict[str, Any] = {m: {} for m in MODES}
@@ -122,16 +111,11 @@ def compare(results: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
         for m in MODES:
             v = [float(s[metric]) for s in results[m] if s.get(metric) is not None]
             values[m] = v
-            out[m][metric] = {
-                "mean": round(float(np.mean(v)), 4) if v else None,
-                "sd": round(float(np.std(v, ddof=1)), 4) if len(v) > 1 else 0.0,
-            }
+            out[m][metric] = mean_sd(v)
         f, a = out["fixed"][metric]["mean"], out["adaptive"][metric]["mean"]
-        out["change_pct"][metric] = (
-            round(100.0 * (a - f) / f, 2) if f not in (None, 0.0) and a is not None else None
-        )
+        out["change_pct"][metric] = change_pct(f, a)
         paired = len(values["fixed"]) == len(values["adaptive"])
-        out["p_value"][metric] = _wilcoxon(values["fixed"], values["adaptive"]) if paired else None
+        out["p_value"][metric] = wilcoxon_p(values["fixed"], values["adaptive"]) if paired else None
     out["completed"] = {m: sum(bool(s["task_completed"]) for s in results[m]) for m in MODES}
     out["trials"] = len(results["fixed"])
     return out
